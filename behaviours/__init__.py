@@ -1,0 +1,1 @@
+"""Behaviours: the behaviour contract, arbitrators, hand-coded and learned behaviours (issue 4)."""

@@ -1,0 +1,1 @@
+"""Drivers: the ZeroMQ wire protocol, controller-side driver and robot-side bridge (issue 6)."""

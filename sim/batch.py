@@ -1,0 +1,145 @@
+"""Running many episodes at once, and one episode at a time, on the same kernel.
+
+``BatchSim`` advances N episodes one control cycle per call (training and scoring);
+``Episode`` is the same thing with N = 1 (the server and tests). Both apply the preset's
+delays: a command takes effect ``command_delay_cycles`` later (zero acceleration until the
+first one does) and ``observe`` returns the state ``observation_delay_cycles`` old.
+"""
+
+from collections import deque
+
+import numpy as np
+
+from sim.physics import advance_cycle
+from sim.presets import Preset
+from sim.state import OUTCOME_NAMES, RUNNING, STATE_SIZE
+from tribots.model import CYCLE_STEPS, PHYSICS_DT
+
+
+class BatchSim:
+    """N independent episodes of one preset, stepped together one control cycle at a time."""
+
+    def __init__(self, preset: Preset, initial_states: np.ndarray) -> None:
+        states = np.array(initial_states, dtype=np.float64, copy=True)
+        if states.ndim != 2 or states.shape[1] != STATE_SIZE:
+            raise ValueError(f"initial states must have shape (n, {STATE_SIZE}), got {states.shape}")
+        if not np.all(np.isfinite(states)):
+            raise ValueError("initial states contain non-finite values")
+        self.preset = preset
+        self.states = states
+        n = states.shape[0]
+        self.outcome = np.zeros(n, dtype=np.int8)
+        self.end_step = np.full(n, -1, dtype=np.int64)
+        self.cycle = 0
+        self.running = n
+        self._history: deque[np.ndarray] = deque()
+        self._pending: deque[np.ndarray] = deque()
+
+    @property
+    def n(self) -> int:
+        return self.states.shape[0]
+
+    @property
+    def done(self) -> bool:
+        """True once every episode has ended."""
+        return self.running == 0
+
+    @property
+    def active(self) -> np.ndarray:
+        """Boolean mask of the episodes still running."""
+        return self.outcome == RUNNING
+
+    def observe(self) -> np.ndarray:
+        """What a controller sees now: the state ``observation_delay_cycles`` cycles old.
+
+        A read-only view; copy it to keep it past the next ``step``.
+        """
+        obs = self._history[0] if self._history else self.states
+        view = obs.view()
+        view.flags.writeable = False
+        return view
+
+    def step(self, acc_world: np.ndarray) -> int:
+        """Issue one command per episode (world-frame accelerations, shape (n, 2)) and run a cycle.
+
+        Commands above the acceleration limit are scaled down to it. Returns how many episodes
+        are still running.
+        """
+        acc = np.asarray(acc_world, dtype=np.float64)
+        if acc.shape != (self.n, 2):
+            raise ValueError(f"commands must have shape ({self.n}, 2), got {acc.shape}")
+        if not np.all(np.isfinite(acc[self.active])):
+            raise ValueError("commands for running episodes contain non-finite values")
+        delay = self.preset.command_delay_cycles
+        if delay:
+            self._pending.append(acc.copy())
+            applied = self._pending.popleft() if len(self._pending) > delay else np.zeros_like(acc)
+        else:
+            applied = acc
+        if self.preset.observation_delay_cycles:
+            self._history.append(self.states.copy())
+            if len(self._history) > self.preset.observation_delay_cycles:
+                self._history.popleft()
+        self.running = advance_cycle(
+            self.states,
+            np.ascontiguousarray(applied),
+            self.preset.v_max,
+            self.outcome,
+            self.end_step,
+            self.cycle * CYCLE_STEPS,
+            self.preset.max_steps,
+        )
+        self.cycle += 1
+        return self.running
+
+    def end_time(self) -> np.ndarray:
+        """Time of each episode's outcome in seconds (NaN while running)."""
+        t = (self.end_step + 1) * PHYSICS_DT
+        return np.where(self.outcome == RUNNING, np.nan, t)
+
+
+class Episode:
+    """One episode: a ``BatchSim`` of size one with scalar-friendly accessors."""
+
+    def __init__(self, preset: Preset, initial_state: np.ndarray) -> None:
+        self._sim = BatchSim(preset, np.asarray(initial_state, dtype=np.float64).reshape(1, -1))
+
+    @property
+    def preset(self) -> Preset:
+        return self._sim.preset
+
+    @property
+    def state(self) -> np.ndarray:
+        """The true state now (a copy)."""
+        return self._sim.states[0].copy()
+
+    @property
+    def cycle(self) -> int:
+        return self._sim.cycle
+
+    @property
+    def outcome(self) -> str:
+        """``running``, ``intercept``, ``contact`` or ``timeout``."""
+        return OUTCOME_NAMES[int(self._sim.outcome[0])]
+
+    @property
+    def done(self) -> bool:
+        return self._sim.done
+
+    @property
+    def time(self) -> float:
+        """Time of the outcome (s), or the time simulated so far while running."""
+        if self.done:
+            return float(self._sim.end_time()[0])
+        return self._sim.cycle * CYCLE_STEPS * PHYSICS_DT
+
+    def observe(self) -> np.ndarray:
+        """What a controller sees now (delayed on presets with an observation delay)."""
+        return self._sim.observe()[0].copy()
+
+    def step(self, ax: float, ay: float) -> str:
+        """Issue one world-frame acceleration command and run one control cycle."""
+        if self.done:
+            raise RuntimeError(f"episode has ended ({self.outcome}); start a new one")
+        self._sim.step(np.array([[ax, ay]], dtype=np.float64))
+        return self.outcome

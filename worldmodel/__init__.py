@@ -1,0 +1,1 @@
+"""World model: Kalman filters that turn sensor frames into a WorldState (issue 5)."""
