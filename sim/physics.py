@@ -41,6 +41,9 @@ from tribots.model import (
 )
 
 
+_TOUCH_RADIUS_SQ = (ROBOT_RADIUS + BALL_RADIUS) ** 2 * (1.0 + 1e-9)
+
+
 @njit(cache=True)
 def body_distance(cx: float, cy: float) -> tuple[float, bool]:
     """Distance from a point in the robot frame to the body, and whether it faces the front.
@@ -64,6 +67,12 @@ def clip_acceleration(ax: float, ay: float) -> tuple[float, float]:
         return 0.0, 0.0
     n = math.sqrt(ax * ax + ay * ay)
     if n > A_MAX:
+        if math.isinf(n):
+            # the squares overflowed (|a| > ~1e154): scale down first to keep the direction
+            m = max(abs(ax), abs(ay))
+            ax /= m
+            ay /= m
+            n = math.sqrt(ax * ax + ay * ay)
         return ax * A_MAX / n, ay * A_MAX / n
     return ax, ay
 
@@ -97,11 +106,14 @@ def physics_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> int:
     s[BX] += s[BUX] * d
     s[BY] += s[BUY] * d
     s[BSPEED] = sp_new
-    # (4) contact, in the robot frame
-    c = math.cos(s[HEADING])
-    sn = math.sin(s[HEADING])
+    # (4) contact, in the robot frame; no body point is farther than ROBOT_RADIUS from the
+    # centre, so a ball centre beyond ROBOT_RADIUS + BALL_RADIUS cannot touch (skip the trig)
     dx = s[BX] - s[RX]
     dy = s[BY] - s[RY]
+    if dx * dx + dy * dy > _TOUCH_RADIUS_SQ:
+        return RUNNING
+    c = math.cos(s[HEADING])
+    sn = math.sin(s[HEADING])
     cx = c * dx + sn * dy
     cy = -sn * dx + c * dy
     dist, front = body_distance(cx, cy)

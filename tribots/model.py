@@ -47,8 +47,24 @@ INTERCEPT_MAX_REL_SPEED = 0.6
 
 @njit(cache=True)
 def wrap_angle(a: float) -> float:
-    """Map an angle to [-pi, pi)."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    """Map an angle to [-pi, pi).
+
+    Angles within one turn of the range (all the physics produces) take the branch, which
+    gives the same result as the general formula without its division and floor.
+    """
+    if -math.pi <= a < math.pi:
+        return a
+    if math.pi <= a < 3.0 * math.pi:
+        return a - 2.0 * math.pi
+    if -3.0 * math.pi <= a < -math.pi:
+        return a + 2.0 * math.pi
+    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    # rounding in the division can leave w an ulp outside the range: fold it back
+    if w < -math.pi:
+        return w + 2.0 * math.pi
+    if w >= math.pi:
+        return w - 2.0 * math.pi
+    return w
 
 
 @njit(cache=True)

@@ -4,17 +4,27 @@ from pathlib import Path
 
 from sim import make_policy, policy_names
 from sim.policies import Policy
+from tribots.policyfile import PolicyFileError, load_policy_file
 
 
-def load_policy(spec: str) -> Policy:
-    """Return the registered policy called ``spec``, or the policy stored in file ``spec``."""
-    from tribots.cli import UsageError
+class PolicyNotFound(ValueError):
+    """The argument names neither a registered policy nor a readable policy file."""
 
+
+def load_policy(spec: str) -> tuple[Policy, str | None]:
+    """Return the policy ``spec`` names and the preset it was trained on (None for baselines).
+
+    A registered name (``naive``, ``catch``) wins over a file of the same name.
+    """
     if spec in policy_names():
-        return make_policy(spec)
+        return make_policy(spec), None
     path = Path(spec)
     if not path.exists():
-        raise UsageError(
+        raise PolicyNotFound(
             f"{spec!r} is neither a known policy ({', '.join(policy_names())}) nor a file"
         )
-    raise UsageError(f"{spec}: learned policy files are not supported by this version yet")
+    pf = load_policy_file(path)
+    return pf.policy(name=path.name), pf.preset
+
+
+__all__ = ["PolicyFileError", "PolicyNotFound", "load_policy"]

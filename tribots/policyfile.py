@@ -1,0 +1,167 @@
+"""The policy file: a learned Q-function map with everything needed to use and trust it.
+
+Layout (all integers little-endian)::
+
+    magic    15 bytes   b"TRIBOTS-POLICY\\n"
+    length    4 bytes   uint32, length of the header
+    header   JSON, UTF-8: format version, preset, map kind, knots, mirror, actions, training
+             steps, seed, mode, code version, payload size and SHA-256, learning curve
+    payload  zlib-compressed float64 weight table W[rows, actions], C order
+
+The header says what the file is without the code that wrote it; the checksum and sizes turn
+a truncated or altered file into a clear error instead of a silently different policy. Nothing
+in it depends on the time of writing, so the same training run writes the same bytes.
+"""
+
+import hashlib
+import json
+import struct
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tribots import __version__
+from tribots.approx import GRID, LATTICE, FunctionMap
+from tribots.learned import LearnedPolicy
+
+MAGIC = b"TRIBOTS-POLICY\n"
+FORMAT_VERSION = 1
+MAX_HEADER = 16 * 1024 * 1024
+KIND_NAMES = {GRID: "grid", LATTICE: "lattice"}
+
+
+class PolicyFileError(ValueError):
+    """A policy file that cannot be used; the message says what is wrong with it."""
+
+
+@dataclass
+class PolicyFile:
+    """A learned policy as stored: the map, its mirror flag and the training metadata."""
+
+    qmap: FunctionMap
+    mirror: bool
+    preset: str
+    meta: dict = field(default_factory=dict)
+
+    def policy(self, name: str | None = None) -> LearnedPolicy:
+        return LearnedPolicy(self.qmap, self.mirror, name or self.meta.get("name", "learned"))
+
+
+def save_policy(path: str | Path, pf: PolicyFile) -> None:
+    """Write ``pf`` to ``path`` atomically (a crash leaves the old file or none, never half)."""
+    W = np.ascontiguousarray(pf.qmap.W, dtype="<f8")
+    payload = zlib.compress(W.tobytes(), 6)
+    header = {
+        "format": "tribots-policy",
+        "format_version": FORMAT_VERSION,
+        "code_version": __version__,
+        "preset": pf.preset,
+        "kind": KIND_NAMES[pf.qmap.kind],
+        "mirror": bool(pf.mirror),
+        "knots": [k.tolist() for k in pf.qmap.knots_list()],
+        "n_actions": pf.qmap.n_actions,
+        "shape": list(W.shape),
+        "dtype": "float64",
+        "payload_bytes": len(payload),
+        "payload_sha256": hashlib.sha256(payload).hexdigest(),
+        **{k: v for k, v in pf.meta.items() if k not in _RESERVED},
+    }
+    blob = json.dumps(header, sort_keys=True, allow_nan=False).encode()
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(MAGIC)
+        f.write(struct.pack("<I", len(blob)))
+        f.write(blob)
+        f.write(payload)
+    tmp.replace(path)
+
+
+_RESERVED = {
+    "format", "format_version", "code_version", "preset", "kind", "mirror", "knots",
+    "n_actions", "shape", "dtype", "payload_bytes", "payload_sha256",
+}
+
+
+def read_header(path: str | Path) -> dict:
+    """The header of a policy file, checked for form; the payload is not read."""
+    return _read(path, with_payload=False)[0]
+
+
+def load_policy_file(path: str | Path) -> PolicyFile:
+    """Read and check a policy file; raise :class:`PolicyFileError` saying what is wrong."""
+    header, payload = _read(path, with_payload=True)
+    kind = {"grid": GRID, "lattice": LATTICE}[header["kind"]]
+    try:
+        qmap = FunctionMap.from_knots(kind, [np.asarray(k) for k in header["knots"]],
+                                      header["n_actions"])
+    except (ValueError, TypeError) as e:
+        raise PolicyFileError(f"{path}: the map in the header is not valid: {e}") from None
+    if list(qmap.W.shape) != header["shape"]:
+        raise PolicyFileError(
+            f"{path}: the header's knots make a table of shape {list(qmap.W.shape)} but it "
+            f"says {header['shape']}"
+        )
+    try:
+        raw = zlib.decompress(payload)
+    except zlib.error as e:
+        raise PolicyFileError(f"{path}: the weight table does not decompress: {e}") from None
+    if len(raw) != qmap.W.size * 8:
+        raise PolicyFileError(
+            f"{path}: the weight table has {len(raw)} bytes, expected {qmap.W.size * 8}"
+        )
+    W = np.frombuffer(raw, dtype="<f8").reshape(qmap.W.shape).astype(np.float64)
+    if not np.all(np.isfinite(W)):
+        raise PolicyFileError(f"{path}: the weight table contains non-finite values")
+    qmap.W = np.ascontiguousarray(W)
+    meta = {k: v for k, v in header.items() if k not in _RESERVED}
+    return PolicyFile(qmap, bool(header["mirror"]), header["preset"], meta)
+
+
+def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise PolicyFileError(f"{path}: cannot read: {e.strerror or e}") from None
+    if not data.startswith(MAGIC):
+        raise PolicyFileError(f"{path}: not a Tribots policy file (no policy header)")
+    pos = len(MAGIC)
+    if len(data) < pos + 4:
+        raise PolicyFileError(f"{path}: truncated before the header length")
+    (n,) = struct.unpack_from("<I", data, pos)
+    pos += 4
+    if n > MAX_HEADER:
+        raise PolicyFileError(f"{path}: header length {n} is implausible")
+    if len(data) < pos + n:
+        raise PolicyFileError(f"{path}: truncated inside the header")
+    try:
+        header = json.loads(data[pos : pos + n].decode())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise PolicyFileError(f"{path}: the header is not valid JSON: {e}") from None
+    if not isinstance(header, dict) or header.get("format") != "tribots-policy":
+        raise PolicyFileError(f"{path}: the header does not describe a Tribots policy")
+    version = header.get("format_version")
+    if version != FORMAT_VERSION:
+        raise PolicyFileError(
+            f"{path}: format version {version!r}; this version of tribots reads version "
+            f"{FORMAT_VERSION}"
+        )
+    for key, typ in (("preset", str), ("kind", str), ("mirror", bool), ("knots", list),
+                     ("n_actions", int), ("shape", list), ("payload_bytes", int),
+                     ("payload_sha256", str)):
+        if not isinstance(header.get(key), typ):
+            raise PolicyFileError(f"{path}: header field {key!r} is missing or not a {typ.__name__}")
+    if header["kind"] not in ("grid", "lattice"):
+        raise PolicyFileError(f"{path}: unknown map kind {header['kind']!r}")
+    pos += n
+    payload = data[pos:]
+    if len(payload) != header["payload_bytes"]:
+        raise PolicyFileError(
+            f"{path}: truncated or padded: the weights take {len(payload)} bytes, the header "
+            f"says {header['payload_bytes']}"
+        )
+    if with_payload and hashlib.sha256(payload).hexdigest() != header["payload_sha256"]:
+        raise PolicyFileError(f"{path}: checksum mismatch: the weights were altered or damaged")
+    return header, payload
