@@ -22,7 +22,9 @@ class BatchSim:
     def __init__(self, preset: Preset, initial_states: np.ndarray) -> None:
         states = np.array(initial_states, dtype=np.float64, copy=True)
         if states.ndim != 2 or states.shape[1] != STATE_SIZE:
-            raise ValueError(f"initial states must have shape (n, {STATE_SIZE}), got {states.shape}")
+            raise ValueError(
+                f"initial states must have shape (n, {STATE_SIZE}), got {states.shape}"
+            )
         if not np.all(np.isfinite(states)):
             raise ValueError("initial states contain non-finite values")
         self.preset = preset

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from sim import get_preset, make_policy, score_policy
 from sim.cases import DEFAULT_TEST_SEED
+from tribots.report import finite
 
 
 @dataclass(frozen=True)
@@ -37,34 +38,64 @@ class Experiment:
 
 PAPER_EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment(
-        "grid", "§4.1 grid map", "grid", "grid", "trajectory", 25_000_000,
+        "grid",
+        "§4.1 grid map",
+        "grid",
+        "grid",
+        "trajectory",
+        25_000_000,
         paper={"intercept": 0.55, "mean_time": 0.95},
         paper_source="§4.1, Figure 5 (55% after 15 M steps; 1.05 s falling to 0.95 s)",
     ),
     Experiment(
-        "grid-nomirror", "§4.1 grid map, no mirror symmetry", "grid", "grid", "trajectory",
-        25_000_000, mirror=False, paper={"intercept": 0.55, "mean_time": 0.95},
+        "grid-nomirror",
+        "§4.1 grid map, no mirror symmetry",
+        "grid",
+        "grid",
+        "trajectory",
+        25_000_000,
+        mirror=False,
+        paper={"intercept": 0.55, "mean_time": 0.95},
         paper_source="§4.1, Figure 5",
     ),
     Experiment(
-        "lattice", "§4.2 lattice map", "lattice", "lattice", "trajectory", 25_000_000,
+        "lattice",
+        "§4.2 lattice map",
+        "lattice",
+        "lattice",
+        "trajectory",
+        25_000_000,
         paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
         paper_source="§4.2, Figures 6 and 7 (36% after 13 M steps; contact 70%, naive 63%)",
     ),
     Experiment(
-        "lattice-transition", "§4.2 lattice map, single transitions from lattice points "
-        "(the paper's training)", "lattice", "lattice", "transition", 25_000_000,
+        "lattice-transition",
+        "§4.2 lattice map, single transitions from lattice points (the paper's training)",
+        "lattice",
+        "lattice",
+        "transition",
+        25_000_000,
         paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
         paper_source="§4.2, Figures 6 and 7",
     ),
     Experiment(
-        "lattice-nomirror", "§4.2 lattice map, no mirror symmetry", "lattice", "lattice",
-        "trajectory", 25_000_000, mirror=False,
+        "lattice-nomirror",
+        "§4.2 lattice map, no mirror symmetry",
+        "lattice",
+        "lattice",
+        "trajectory",
+        25_000_000,
+        mirror=False,
         paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
         paper_source="§4.2, Figures 6 and 7",
     ),
     Experiment(
-        "delay", "§4.3 lattice map with delays", "delay", "lattice", "trajectory", 25_000_000,
+        "delay",
+        "§4.3 lattice map with delays",
+        "delay",
+        "lattice",
+        "trajectory",
+        25_000_000,
         paper={"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31},
         paper_source="§4.3 (18% intercept, 66% contact; naive contact 31%)",
     ),
@@ -94,25 +125,29 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         sys.stderr.write(f"[{exp.key}] {line}\n")
         sys.stderr.flush()
 
-    r = train(preset, spec, exp.steps, seed, mode=exp.mode, eval_every=eval_every,
-              eval_cases=eval_cases, progress=progress)
+    r = train(
+        preset,
+        spec,
+        exp.steps,
+        seed,
+        mode=exp.mode,
+        eval_every=eval_every,
+        eval_cases=eval_cases,
+        progress=progress,
+    )
     final = score_policy(r.policy(exp.key), preset, final_cases, DEFAULT_TEST_SEED).to_dict()
     path = Path(out) / f"{exp.key}.policy"
-    meta = {"name": path.name, "steps": exp.steps, "seed": seed, "mode": exp.mode,
-            "sizes": list(spec.sizes), "curve": r.curve, "experiment": exp.key}
-    save_policy(path, PolicyFile(r.qmap, spec.mirror, preset.name, _finite(meta)))
-    return ExperimentResult(exp, r.curve, final, r.seconds, r.stats["transitions_per_s"],
-                            str(path))
-
-
-def _finite(o: object) -> object:
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    return o
+    meta = {
+        "name": path.name,
+        "steps": exp.steps,
+        "seed": seed,
+        "mode": exp.mode,
+        "sizes": list(spec.sizes),
+        "curve": r.curve,
+        "experiment": exp.key,
+    }
+    save_policy(path, PolicyFile(r.qmap, spec.mirror, preset.name, finite(meta)))
+    return ExperimentResult(exp, r.curve, final, r.seconds, r.stats["transitions_per_s"], str(path))
 
 
 def run_paper(
@@ -138,8 +173,9 @@ def run_paper(
     final_cases = 2_000 if quick else 50_000
     t0 = time.perf_counter()
     baselines = _score_baselines({e.preset for e in exps}, final_cases)
-    tasks = [(e, seed, e.steps // (4 if quick else 25), eval_cases, final_cases, str(out))
-             for e in exps]
+    tasks = [
+        (e, seed, e.steps // (4 if quick else 25), eval_cases, final_cases, str(out)) for e in exps
+    ]
     jobs = jobs or min(2, os.cpu_count() or 1)
     if jobs > 1 and len(tasks) > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -154,9 +190,14 @@ def run_paper(
         "seconds": time.perf_counter() - t0,
         "baselines": baselines,
         "experiments": [
-            {**_finite(asdict(r.experiment)), "final": _finite(r.final), "curve": _finite(r.curve),
-             "train_seconds": r.train_seconds, "transitions_per_s": r.transitions_per_s,
-             "policy_file": r.policy_file}
+            {
+                **finite(asdict(r.experiment)),
+                "final": finite(r.final),
+                "curve": finite(r.curve),
+                "train_seconds": r.train_seconds,
+                "transitions_per_s": r.transitions_per_s,
+                "policy_file": r.policy_file,
+            }
             for r in results
         ],
     }
@@ -172,8 +213,9 @@ def _score_baselines(presets: set[str], cases: int) -> dict:
     out: dict = {}
     for name in sorted(presets):
         p = get_preset(name)
-        out[name] = {b: _finite(score_policy(make_policy(b), p, cases).to_dict())
-                     for b in ("naive", "catch")}
+        out[name] = {
+            b: finite(score_policy(make_policy(b), p, cases).to_dict()) for b in ("naive", "catch")
+        }
     return out
 
 
@@ -202,8 +244,14 @@ def _plot(path: Path, r: ExperimentResult, baselines: dict) -> None:
         ax1.axhline(100 * s["contact"], color="tab:orange", ls=style, lw=1, label=f"{b}: contact")
     for k, colour in (("intercept", "tab:blue"), ("contact", "tab:orange")):
         if k in r.experiment.paper:
-            ax1.axhline(100 * r.experiment.paper[k], color=colour, ls="-.", lw=1.5, alpha=0.5,
-                        label=f"paper: {k}")
+            ax1.axhline(
+                100 * r.experiment.paper[k],
+                color=colour,
+                ls="-.",
+                lw=1.5,
+                alpha=0.5,
+                label=f"paper: {k}",
+            )
     ax1.set_xlabel("training steps (millions)")
     ax1.set_ylabel("successful test cases (%)")
     ax1.set_ylim(0, 100)
@@ -216,8 +264,14 @@ def _plot(path: Path, r: ExperimentResult, baselines: dict) -> None:
         if t is not None:
             ax2.axhline(t, color="k", ls=style, lw=1, label=b)
     if "mean_time" in r.experiment.paper:
-        ax2.axhline(r.experiment.paper["mean_time"], color="tab:red", ls="-.", lw=1.5, alpha=0.5,
-                    label="paper")
+        ax2.axhline(
+            r.experiment.paper["mean_time"],
+            color="tab:red",
+            ls="-.",
+            lw=1.5,
+            alpha=0.5,
+            label="paper",
+        )
     ax2.set_xlabel("training steps (millions)")
     ax2.set_ylabel("average time until intercept (s)")
     ax2.legend(fontsize=7)
@@ -240,7 +294,8 @@ def _results_md(summary: dict) -> str:
         "",
         f"Final scores on {summary['test_cases']:,} test cases (seed {summary['test_seed']}) of "
         f"each preset; training seed {summary['seed']}"
-        + (" — **quick mode, not the real figures**" if summary["quick"] else "") + ".",
+        + (" — **quick mode, not the real figures**" if summary["quick"] else "")
+        + ".",
         f"Wall time of the whole run: {summary['seconds']:.0f} s.",
         "",
         "| experiment | preset | steps | paper: intercept / contact / time | ours: intercept "
@@ -251,12 +306,17 @@ def _results_md(summary: dict) -> str:
         p = e["paper"]
         f = e["final"]
         b = summary["baselines"][e["preset"]]
-        paper = (f"{_fmt(p.get('intercept'))} / {_fmt(p.get('contact'))} / "
-                 f"{_fmt(p.get('mean_time'), pct=False)}")
-        ours = (f"**{_fmt(f['intercept'])}** / {_fmt(f['contact'])} / "
-                f"{_fmt(f['mean_time'], pct=False)}")
-        base = {k: f"{_fmt(v['intercept'])} / {_fmt(v['contact'])} / "
-                   f"{_fmt(v['mean_time'], pct=False)}" for k, v in b.items()}
+        paper = (
+            f"{_fmt(p.get('intercept'))} / {_fmt(p.get('contact'))} / "
+            f"{_fmt(p.get('mean_time'), pct=False)}"
+        )
+        ours = (
+            f"**{_fmt(f['intercept'])}** / {_fmt(f['contact'])} / {_fmt(f['mean_time'], pct=False)}"
+        )
+        base = {
+            k: f"{_fmt(v['intercept'])} / {_fmt(v['contact'])} / {_fmt(v['mean_time'], pct=False)}"
+            for k, v in b.items()
+        }
         lines.append(
             f"| {e['title']} | `{e['preset']}` | {e['steps'] / 1e6:g} M ({e['mode']}) | {paper} "
             f"| {ours} | {base['naive']} | {base['catch']} | {e['train_seconds']:.0f} s at "

@@ -22,7 +22,7 @@ GAMMA = 0.92
 STEP_REWARD = -0.2
 INTERCEPT_REWARD = 500.0
 FAIL_VALUE = STEP_REWARD / (1.0 - GAMMA)
-"""Value of a failing end: endless punishment (-2.5), so failing is never worth more than going on."""
+"""Value of a failing end: endless punishment (-2.5), never worth more than going on."""
 
 
 @njit(cache=True)

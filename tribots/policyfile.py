@@ -25,6 +25,7 @@ import numpy as np
 from tribots import __version__
 from tribots.approx import GRID, LATTICE, FunctionMap
 from tribots.learned import LearnedPolicy
+from tribots.report import finite
 
 MAGIC = b"TRIBOTS-POLICY\n"
 FORMAT_VERSION = 1
@@ -66,7 +67,7 @@ def save_policy(path: str | Path, pf: PolicyFile) -> None:
         "dtype": "float64",
         "payload_bytes": len(payload),
         "payload_sha256": hashlib.sha256(payload).hexdigest(),
-        **{k: v for k, v in pf.meta.items() if k not in _RESERVED},
+        **{k: finite(v) for k, v in pf.meta.items() if k not in _RESERVED},
     }
     blob = json.dumps(header, sort_keys=True, allow_nan=False).encode()
     path = Path(path)
@@ -80,8 +81,18 @@ def save_policy(path: str | Path, pf: PolicyFile) -> None:
 
 
 _RESERVED = {
-    "format", "format_version", "code_version", "preset", "kind", "mirror", "knots",
-    "n_actions", "shape", "dtype", "payload_bytes", "payload_sha256",
+    "format",
+    "format_version",
+    "code_version",
+    "preset",
+    "kind",
+    "mirror",
+    "knots",
+    "n_actions",
+    "shape",
+    "dtype",
+    "payload_bytes",
+    "payload_sha256",
 }
 
 
@@ -95,8 +106,9 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     header, payload = _read(path, with_payload=True)
     kind = {"grid": GRID, "lattice": LATTICE}[header["kind"]]
     try:
-        qmap = FunctionMap.from_knots(kind, [np.asarray(k) for k in header["knots"]],
-                                      header["n_actions"])
+        qmap = FunctionMap.from_knots(
+            kind, [np.asarray(k) for k in header["knots"]], header["n_actions"]
+        )
     except (ValueError, TypeError) as e:
         raise PolicyFileError(f"{path}: the map in the header is not valid: {e}") from None
     if list(qmap.W.shape) != header["shape"]:
@@ -148,11 +160,20 @@ def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
             f"{path}: format version {version!r}; this version of tribots reads version "
             f"{FORMAT_VERSION}"
         )
-    for key, typ in (("preset", str), ("kind", str), ("mirror", bool), ("knots", list),
-                     ("n_actions", int), ("shape", list), ("payload_bytes", int),
-                     ("payload_sha256", str)):
+    for key, typ in (
+        ("preset", str),
+        ("kind", str),
+        ("mirror", bool),
+        ("knots", list),
+        ("n_actions", int),
+        ("shape", list),
+        ("payload_bytes", int),
+        ("payload_sha256", str),
+    ):
         if not isinstance(header.get(key), typ):
-            raise PolicyFileError(f"{path}: header field {key!r} is missing or not a {typ.__name__}")
+            raise PolicyFileError(
+                f"{path}: header field {key!r} is missing or not a {typ.__name__}"
+            )
     if header["kind"] not in ("grid", "lattice"):
         raise PolicyFileError(f"{path}: unknown map kind {header['kind']!r}")
     pos += n

@@ -6,7 +6,6 @@ between chunks (the learning curve) and reports progress.
 """
 
 import math
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -170,8 +169,18 @@ def train(
             nxt = min(upcoming)
         t1 = time.perf_counter()
         q_learn(
-            qmap.kind, qmap.knots, qmap.counts, qmap.strides, qmap.W,
-            cfg, nxt - done, done, row, obs, carry, stats,
+            qmap.kind,
+            qmap.knots,
+            qmap.counts,
+            qmap.strides,
+            qmap.W,
+            cfg,
+            nxt - done,
+            done,
+            row,
+            obs,
+            carry,
+            stats,
         )
         t_train += time.perf_counter() - t1
         done = nxt
@@ -180,8 +189,12 @@ def train(
         if done in marks:
             s: Score = score_policy(policy, preset, eval_cases, eval_seed)
             result.curve.append(
-                {"steps": done, "intercept": s.intercept, "contact": s.contact,
-                 "mean_time": s.mean_time}
+                {
+                    "steps": done,
+                    "intercept": s.intercept,
+                    "contact": s.contact,
+                    "mean_time": s.mean_time,
+                }
             )
             line += f"  intercept {100 * s.intercept:5.1f}%  contact {100 * s.contact:5.1f}%"
         if progress is not None:
@@ -196,12 +209,3 @@ def train(
         "transitions_per_s": steps / t_train if t_train > 0 else math.nan,
     }
     return result
-
-
-def stderr_progress(line: str) -> None:
-    """Overwrite one status line on stderr (a plain line per update when not a terminal)."""
-    if sys.stderr.isatty():
-        sys.stderr.write("\r" + line + "\033[K")
-    else:
-        sys.stderr.write(line + "\n")
-    sys.stderr.flush()
