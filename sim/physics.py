@@ -40,7 +40,6 @@ from tribots.model import (
     orientation_step,
 )
 
-
 _TOUCH_RADIUS_SQ = (ROBOT_RADIUS + BALL_RADIUS) ** 2 * (1.0 + 1e-9)
 
 
