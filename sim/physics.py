@@ -10,7 +10,19 @@ import math
 import numpy as np
 from numba import njit
 
-from sim.state import (
+from tribots.model import (
+    A_MAX,
+    BALL_DECEL,
+    BALL_RADIUS,
+    CYCLE_STEPS,
+    FACE_HALF_WIDTH,
+    FACE_X,
+    INTERCEPT_MAX_REL_SPEED,
+    PHYSICS_DT,
+    ROBOT_RADIUS,
+    orientation_step,
+)
+from tribots.state import (
     BSPEED,
     BUX,
     BUY,
@@ -26,18 +38,6 @@ from sim.state import (
     RX,
     RY,
     TIMEOUT,
-)
-from tribots.model import (
-    A_MAX,
-    BALL_DECEL,
-    BALL_RADIUS,
-    CYCLE_STEPS,
-    FACE_HALF_WIDTH,
-    FACE_X,
-    INTERCEPT_MAX_REL_SPEED,
-    PHYSICS_DT,
-    ROBOT_RADIUS,
-    orientation_step,
 )
 
 _TOUCH_RADIUS_SQ = (ROBOT_RADIUS + BALL_RADIUS) ** 2 * (1.0 + 1e-9)

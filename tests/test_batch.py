@@ -13,7 +13,7 @@ import pytest
 from sim.batch import BatchSim, Episode
 from sim.cases import make_cases
 from sim.presets import PRESETS
-from sim.state import (
+from tribots.state import (
     BSPEED,
     BUX,
     BUY,

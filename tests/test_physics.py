@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.physics import advance_cycle, body_distance, clip_acceleration, physics_step
-from sim.state import (
+from tribots.model import orientation_step, wrap_angle
+from tribots.state import (
     BSPEED,
     BUX,
     BUY,
@@ -30,7 +31,6 @@ from sim.state import (
     STATE_SIZE,
     TIMEOUT,
 )
-from tribots.model import orientation_step, wrap_angle
 
 # The spec's numbers, written out rather than imported, so that a wrong constant fails.
 DT = 0.01

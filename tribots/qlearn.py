@@ -21,7 +21,20 @@ import numpy as np
 from numba import njit
 
 from sim.physics import clip_acceleration, physics_step
-from sim.state import (
+from tribots.approx import features, kaczmarz_update, q_values
+from tribots.mdp import (
+    FAIL_VALUE,
+    GAMMA,
+    INTERCEPT_REWARD,
+    N_ACTIONS,
+    STATE_DIM,
+    STEP_REWARD,
+    action_acceleration,
+    canonical_state,
+    mdp_state,
+    mirror_action,
+)
+from tribots.state import (
     BSPEED,
     BUX,
     BUY,
@@ -35,19 +48,6 @@ from sim.state import (
     RVY,
     RX,
     RY,
-)
-from tribots.approx import features, kaczmarz_update, q_values
-from tribots.mdp import (
-    FAIL_VALUE,
-    GAMMA,
-    INTERCEPT_REWARD,
-    N_ACTIONS,
-    STATE_DIM,
-    STEP_REWARD,
-    action_acceleration,
-    canonical_state,
-    mdp_state,
-    mirror_action,
 )
 
 TRAJECTORY = 0

@@ -15,7 +15,6 @@ import numpy as np
 from sim.cases import DEFAULT_TEST_SEED
 from sim.presets import Preset
 from sim.scoring import Score, score_policy
-from sim.state import STATE_SIZE
 from tribots.approx import GRID, LATTICE, FunctionMap
 from tribots.learned import LearnedPolicy
 from tribots.mdp import N_ACTIONS
@@ -33,6 +32,7 @@ from tribots.qlearn import (
     q_learn,
     seed_kernel_rng,
 )
+from tribots.state import STATE_SIZE
 
 KINDS = {"grid": GRID, "lattice": LATTICE}
 MODES = {"trajectory": TRAJECTORY, "transition": TRANSITION}

@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sim import Episode, make_cases
-    from sim.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY
+    from tribots.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY
 
     policy, trained_on = policy_arg(args.policy)
     preset = preset_arg(args.preset or trained_on or "lattice")
