@@ -16,6 +16,7 @@ in it depends on the time of writing, so the same training run writes the same b
 import hashlib
 import json
 import struct
+import sys
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -105,25 +106,42 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     """Read and check a policy file; raise :class:`PolicyFileError` saying what is wrong."""
     header, payload = _read(path, with_payload=True)
     kind = {"grid": GRID, "lattice": LATTICE}[header["kind"]]
+    # the table's size from the header alone, checked against the payload before anything
+    # is allocated: a damaged header must not ask for terabytes
+    rows = 1
+    for d, k in enumerate(header["knots"]):
+        if not isinstance(k, list):
+            raise PolicyFileError(
+                f"{path}: the map in the header is not valid: knots of dimension {d} are not "
+                f"a list"
+            )
+        rows *= len(k) - (1 if kind == GRID else 0)
+    shape = [rows, header["n_actions"]]
+    if shape != header["shape"]:
+        raise PolicyFileError(
+            f"{path}: the header's knots make a table of shape {shape} but it "
+            f"says {header['shape']}"
+        )
+    n_bytes = max(rows * header["n_actions"], 0) * 8
+    d = zlib.decompressobj()
+    try:
+        raw = d.decompress(payload, min(n_bytes + 1, sys.maxsize))
+    except zlib.error as e:
+        raise PolicyFileError(f"{path}: the weight table does not decompress: {e}") from None
+    if len(raw) <= n_bytes and not d.eof:
+        raise PolicyFileError(f"{path}: the weight table does not decompress: truncated stream")
+    if len(raw) != n_bytes:
+        more = "more than " if len(raw) > n_bytes else ""
+        raise PolicyFileError(
+            f"{path}: the weight table has {more}{min(len(raw), n_bytes)} bytes, expected "
+            f"{n_bytes}"
+        )
     try:
         qmap = FunctionMap.from_knots(
             kind, [np.asarray(k) for k in header["knots"]], header["n_actions"]
         )
-    except (ValueError, TypeError) as e:
+    except (ValueError, TypeError, OverflowError) as e:
         raise PolicyFileError(f"{path}: the map in the header is not valid: {e}") from None
-    if list(qmap.W.shape) != header["shape"]:
-        raise PolicyFileError(
-            f"{path}: the header's knots make a table of shape {list(qmap.W.shape)} but it "
-            f"says {header['shape']}"
-        )
-    try:
-        raw = zlib.decompress(payload)
-    except zlib.error as e:
-        raise PolicyFileError(f"{path}: the weight table does not decompress: {e}") from None
-    if len(raw) != qmap.W.size * 8:
-        raise PolicyFileError(
-            f"{path}: the weight table has {len(raw)} bytes, expected {qmap.W.size * 8}"
-        )
     W = np.frombuffer(raw, dtype="<f8").reshape(qmap.W.shape).astype(np.float64)
     if not np.all(np.isfinite(W)):
         raise PolicyFileError(f"{path}: the weight table contains non-finite values")
@@ -150,7 +168,7 @@ def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
         raise PolicyFileError(f"{path}: truncated inside the header")
     try:
         header = json.loads(data[pos : pos + n].decode())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise PolicyFileError(f"{path}: the header is not valid JSON: {e}") from None
     if not isinstance(header, dict) or header.get("format") != "tribots-policy":
         raise PolicyFileError(f"{path}: the header does not describe a Tribots policy")
