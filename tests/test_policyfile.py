@@ -84,8 +84,16 @@ def assemble(header, payload: bytes, fix_checksum: bool = True) -> bytes:
         if fix_checksum:
             header["payload_bytes"] = len(payload)
             header["payload_sha256"] = hashlib.sha256(payload).hexdigest()
+            header["header_sha256"] = header_digest(header)
         header = json.dumps(header).encode()
     return MAGIC + struct.pack("<I", len(header)) + header + payload
+
+
+def header_digest(header: dict) -> str:
+    """The header's own checksum, by the rule in the module docstring: SHA-256 of the
+    canonical JSON (sorted keys) of the header without that field."""
+    rest = {k: v for k, v in header.items() if k != "header_sha256"}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
 
 
 def expect_error(path: Path, *fragments: str) -> str:
@@ -431,3 +439,16 @@ def test_random_header_field_values(tmp_path, valid, data):
         load_policy_file(saved)
     except PolicyFileError:
         pass
+
+
+def test_an_altered_header_is_refused(saved):
+    """Changing the map in the header (a knot moved) would silently change the policy."""
+    header, payload = split(saved.read_bytes())
+    header["knots"][0][1] += 0.01
+    saved.write_bytes(assemble(header, payload, fix_checksum=False))
+    expect_error(saved, "header checksum mismatch")
+
+
+def test_header_digest_follows_the_documented_rule(saved):
+    header, _ = split(saved.read_bytes())
+    assert header["header_sha256"] == header_digest(header)

@@ -5,7 +5,8 @@ Layout (all integers little-endian)::
     magic    15 bytes   b"TRIBOTS-POLICY\\n"
     length    4 bytes   uint32, length of the header
     header   JSON, UTF-8: format version, preset, map kind, knots, mirror, actions, training
-             steps, seed, mode, code version, payload size and SHA-256, learning curve
+             steps, seed, mode, code version, payload size and SHA-256, learning curve, and
+             the SHA-256 of the header itself (canonical JSON without that field)
     payload  zlib-compressed float64 weight table W[rows, actions], C order
 
 The header says what the file is without the code that wrote it; the checksum and sizes turn
@@ -70,6 +71,7 @@ def save_policy(path: str | Path, pf: PolicyFile) -> None:
         "payload_sha256": hashlib.sha256(payload).hexdigest(),
         **{k: finite(v) for k, v in pf.meta.items() if k not in _RESERVED},
     }
+    header["header_sha256"] = _header_digest(header)
     blob = json.dumps(header, sort_keys=True, allow_nan=False).encode()
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
@@ -81,7 +83,14 @@ def save_policy(path: str | Path, pf: PolicyFile) -> None:
     tmp.replace(path)
 
 
+def _header_digest(header: dict) -> str:
+    """SHA-256 of the header without its own digest, in the canonical form it is saved in."""
+    rest = {k: v for k, v in header.items() if k != "header_sha256"}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
 _RESERVED = {
+    "header_sha256",
     "format",
     "format_version",
     "code_version",
@@ -99,7 +108,9 @@ _RESERVED = {
 
 def read_header(path: str | Path) -> dict:
     """The header of a policy file, checked for form; the payload is not read."""
-    return _read(path, with_payload=False)[0]
+    header = _read(path, with_payload=False)[0]
+    _check_header_digest(path, header)
+    return header
 
 
 def load_policy_file(path: str | Path) -> PolicyFile:
@@ -112,8 +123,7 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     for d, k in enumerate(header["knots"]):
         if not isinstance(k, list):
             raise PolicyFileError(
-                f"{path}: the map in the header is not valid: knots of dimension {d} are not "
-                f"a list"
+                f"{path}: the map in the header is not valid: knots of dimension {d} are not a list"
             )
         rows *= len(k) - (1 if kind == GRID else 0)
     shape = [rows, header["n_actions"]]
@@ -133,8 +143,7 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     if len(raw) != n_bytes:
         more = "more than " if len(raw) > n_bytes else ""
         raise PolicyFileError(
-            f"{path}: the weight table has {more}{min(len(raw), n_bytes)} bytes, expected "
-            f"{n_bytes}"
+            f"{path}: the weight table has {more}{min(len(raw), n_bytes)} bytes, expected {n_bytes}"
         )
     try:
         qmap = FunctionMap.from_knots(
@@ -146,6 +155,7 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     if not np.all(np.isfinite(W)):
         raise PolicyFileError(f"{path}: the weight table contains non-finite values")
     qmap.W = np.ascontiguousarray(W)
+    _check_header_digest(path, header)
     meta = {k: v for k, v in header.items() if k not in _RESERVED}
     return PolicyFile(qmap, bool(header["mirror"]), header["preset"], meta)
 
@@ -187,6 +197,7 @@ def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
         ("shape", list),
         ("payload_bytes", int),
         ("payload_sha256", str),
+        ("header_sha256", str),
     ):
         if not isinstance(header.get(key), typ):
             raise PolicyFileError(
@@ -204,3 +215,16 @@ def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
     if with_payload and hashlib.sha256(payload).hexdigest() != header["payload_sha256"]:
         raise PolicyFileError(f"{path}: checksum mismatch: the weights were altered or damaged")
     return header, payload
+
+
+def _check_header_digest(path: str | Path, header: dict) -> None:
+    """Refuse a header changed after writing (a moved knot would silently change the policy).
+
+    Checked after the specific checks, so that a header that is plainly invalid says how.
+    """
+    try:
+        digest = _header_digest(header)
+    except (ValueError, TypeError, RecursionError):
+        digest = ""
+    if digest != header["header_sha256"]:
+        raise PolicyFileError(f"{path}: header checksum mismatch: the header was altered")
