@@ -31,6 +31,8 @@ class Experiment:
     mode: str
     steps: int
     mirror: bool = True
+    compensate: bool = False
+    """Decide on the state predicted to when the action takes effect (latency compensation)."""
     paper: dict = field(default_factory=dict)
     """The paper's figures (rates as fractions, times in s); absent where it gives none."""
     paper_source: str = ""
@@ -99,6 +101,17 @@ PAPER_EXPERIMENTS: tuple[Experiment, ...] = (
         paper={"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31},
         paper_source="§4.3 (18% intercept, 66% contact; naive contact 31%)",
     ),
+    Experiment(
+        "delay-compensated",
+        "§4.3 lattice map with delays, deciding on the state predicted to when the action acts",
+        "delay",
+        "lattice",
+        "trajectory",
+        25_000_000,
+        compensate=True,
+        paper={"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31},
+        paper_source="§4.3",
+    ),
 )
 
 
@@ -134,6 +147,7 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         eval_every=eval_every,
         eval_cases=eval_cases,
         progress=progress,
+        compensate=exp.compensate,
     )
     final = score_policy(r.policy(exp.key), preset, final_cases, DEFAULT_TEST_SEED).to_dict()
     path = Path(out) / f"{exp.key}.policy"
@@ -146,7 +160,7 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         "curve": r.curve,
         "experiment": exp.key,
     }
-    save_policy(path, PolicyFile(r.qmap, spec.mirror, preset.name, finite(meta)))
+    save_policy(path, PolicyFile(r.qmap, spec.mirror, preset.name, meta, exp.compensate))
     return ExperimentResult(exp, r.curve, final, r.seconds, r.stats["transitions_per_s"], str(path))
 
 

@@ -5,29 +5,57 @@ import numpy as np
 from sim.presets import Preset
 from tribots.approx import FunctionMap
 from tribots.model import ACTION_CYCLES
-from tribots.qlearn import greedy_actions
+from tribots.qlearn import greedy_actions, predict_rows
 
 
 class LearnedPolicy:
     """Greedy policy of a Q-function over the MDP state, for the batch scorer.
 
     Decides every ``ACTION_CYCLES`` control cycles, as in training, and repeats the world-frame
-    acceleration in between.
+    acceleration in between. With ``compensate`` it decides on the state predicted, through the
+    commands it has issued, to the time its command takes effect (the preset's delays).
     """
 
-    def __init__(self, qmap: FunctionMap, mirror: bool, name: str = "learned") -> None:
+    def __init__(
+        self, qmap: FunctionMap, mirror: bool, name: str = "learned", compensate: bool = False
+    ) -> None:
         self.qmap = qmap
         self.mirror = bool(mirror)
+        self.compensate = bool(compensate)
         self.name = name
         self._out = np.zeros((0, 2))
+        self._v_max = 0.0
+        self._command_delay = 0
+        self._observation_delay = 0
+        self._issued = np.zeros((0, 0, 2))
+        self._pred = np.zeros((0, 0))
 
     def reset(self, preset: Preset, n: int) -> None:
         self._out = np.zeros((n, 2))
+        self._v_max = preset.v_max
+        self._command_delay = preset.command_delay_cycles
+        self._observation_delay = preset.observation_delay_cycles
+        h = self._command_delay + self._observation_delay if self.compensate else 0
+        self._issued = np.zeros((n, h, 2))
 
     def act(self, obs: np.ndarray, active: np.ndarray, cycle: int) -> np.ndarray:
+        h = self._issued.shape[1]
         if cycle % ACTION_CYCLES == 0:
             m = self.qmap
+            state = obs
+            if h:
+                # from the observed state (min(cycle, observation delay) cycles old) until this
+                # command acts (command delay cycles from now): the newest commands issued
+                first = h - self._command_delay - min(cycle, self._observation_delay)
+                if self._pred.shape != obs.shape:
+                    self._pred = np.empty_like(obs)
+                predict_rows(obs, active, self._issued, first, self._v_max, self._pred)
+                state = self._pred
             greedy_actions(
-                m.kind, m.knots, m.counts, m.strides, m.W, int(self.mirror), obs, active, self._out
+                m.kind, m.knots, m.counts, m.strides, m.W, int(self.mirror), state, active,
+                self._out,
             )
+        if h:
+            self._issued[:, :-1] = self._issued[:, 1:]
+            self._issued[:, -1] = self._out
         return self._out

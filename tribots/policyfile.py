@@ -47,9 +47,13 @@ class PolicyFile:
     mirror: bool
     preset: str
     meta: dict = field(default_factory=dict)
+    compensate: bool = False
+    """The policy decides on the state predicted to when its command takes effect."""
 
     def policy(self, name: str | None = None) -> LearnedPolicy:
-        return LearnedPolicy(self.qmap, self.mirror, name or self.meta.get("name", "learned"))
+        return LearnedPolicy(
+            self.qmap, self.mirror, name or self.meta.get("name", "learned"), self.compensate
+        )
 
 
 def save_policy(path: str | Path, pf: PolicyFile) -> None:
@@ -63,6 +67,7 @@ def save_policy(path: str | Path, pf: PolicyFile) -> None:
         "preset": pf.preset,
         "kind": KIND_NAMES[pf.qmap.kind],
         "mirror": bool(pf.mirror),
+        "compensate": bool(pf.compensate),
         "knots": [k.tolist() for k in pf.qmap.knots_list()],
         "n_actions": pf.qmap.n_actions,
         "shape": list(W.shape),
@@ -91,6 +96,7 @@ def _header_digest(header: dict) -> str:
 
 _RESERVED = {
     "header_sha256",
+    "compensate",
     "format",
     "format_version",
     "code_version",
@@ -157,7 +163,10 @@ def load_policy_file(path: str | Path) -> PolicyFile:
     qmap.W = np.ascontiguousarray(W)
     _check_header_digest(path, header)
     meta = {k: v for k, v in header.items() if k not in _RESERVED}
-    return PolicyFile(qmap, bool(header["mirror"]), header["preset"], meta)
+    compensate = header.get("compensate", False)
+    if not isinstance(compensate, bool):
+        raise PolicyFileError(f"{path}: header field 'compensate' is not a bool")
+    return PolicyFile(qmap, bool(header["mirror"]), header["preset"], meta, compensate)
 
 
 def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:

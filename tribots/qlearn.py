@@ -34,6 +34,7 @@ from tribots.mdp import (
     mdp_state,
     mirror_action,
 )
+from tribots.model import CYCLE_STEPS
 from tribots.state import (
     BSPEED,
     BUX,
@@ -94,6 +95,9 @@ class TrainConfig(NamedTuple):
     mode: int
     max_actions: int
     """Trajectory length cap in actions (trajectory mode)."""
+    compensate: int = 0
+    """1: decide on the state predicted, with the model, to the time the action takes effect
+    (latency compensation; trajectory mode). Without delays it changes nothing."""
 
 
 @njit(cache=True)
@@ -187,6 +191,28 @@ def run_action(
 
 
 @njit(cache=True)
+def predicted_mdp_state(
+    obs: np.ndarray,
+    pred: np.ndarray,
+    acc_x: float,
+    acc_y: float,
+    n_steps: int,
+    v_max: float,
+    x: np.ndarray,
+) -> None:
+    """MDP state of ``obs`` run ``n_steps`` physics steps ahead under a known acceleration.
+
+    With delays, everything between the observation and the moment a new action takes effect
+    is already decided (the previous action acts); predicting through it turns the delayed
+    task back into the undelayed MDP.
+    """
+    pred[:] = obs
+    for _ in range(n_steps):
+        physics_step(pred, acc_x, acc_y, v_max)
+    row_mdp_state(pred, x)
+
+
+@njit(cache=True)
 def _greedy(q: np.ndarray) -> int:
     best = 0
     for a in range(1, q.shape[0]):
@@ -223,6 +249,8 @@ def q_learn(
     w2 = np.empty(m, dtype=np.float64)
     x = np.empty(STATE_DIM)
     q = np.empty(N_ACTIONS)
+    pred = np.empty(obs.shape[0])
+    lead = cfg.cmd_delay_steps + cfg.obs_delay_steps if cfg.compensate == 1 else 0
     n_rows = W.shape[0]
     dim = counts.shape[0]
     log_ratio = math.log(cfg.alpha1 / cfg.alpha0)
@@ -265,7 +293,12 @@ def q_learn(
                 idx, idx2 = idx2, idx
                 w, w2 = w2, w
             else:
-                row_mdp_state(obs, x)
+                if lead > 0:
+                    # the first decision sees the initial state itself, not an old one
+                    n_pred = lead if carry[2] > 0.0 else cfg.cmd_delay_steps
+                    predicted_mdp_state(obs, pred, carry[0], carry[1], n_pred, cfg.v_max, x)
+                else:
+                    row_mdp_state(obs, x)
                 mirrored = False
                 if cfg.mirror == 1:
                     mirrored = canonical_state(x)
@@ -289,7 +322,10 @@ def q_learn(
             target = FAIL_VALUE
             stats[ST_CONTACTS] += 1
         else:
-            row_mdp_state(obs, x)
+            if lead > 0 and cfg.mode == TRAJECTORY:
+                predicted_mdp_state(obs, pred, ax, ay, lead, cfg.v_max, x)
+            else:
+                row_mdp_state(obs, x)
             if x[0] < cfg.x_lo or x[0] > cfg.x_hi or abs(x[1]) > cfg.y_max:
                 target = FAIL_VALUE
                 stats[ST_EXITS] += 1
@@ -315,6 +351,29 @@ def q_learn(
                 carry[3] = 0.0
             else:
                 have_next = True
+
+
+@njit(cache=True)
+def predict_rows(
+    obs: np.ndarray,
+    active: np.ndarray,
+    issued: np.ndarray,
+    first: int,
+    v_max: float,
+    out: np.ndarray,
+) -> None:
+    """Predict each active row of ``obs`` through the commands ``issued[i, first:]``.
+
+    Each command acts for one control cycle, oldest first; rows of ended episodes are copied.
+    This is the latency compensation of a controller that knows its own recent commands.
+    """
+    for i in range(obs.shape[0]):
+        out[i, :] = obs[i]
+        if not active[i]:
+            continue
+        for j in range(first, issued.shape[1]):
+            for _ in range(CYCLE_STEPS):
+                physics_step(out[i], issued[i, j, 0], issued[i, j, 1], v_max)
 
 
 @njit(cache=True)

@@ -85,9 +85,10 @@ class TrainResult:
     curve: list[dict] = field(default_factory=list)
     stats: dict = field(default_factory=dict)
     seconds: float = 0.0
+    compensate: bool = False
 
     def policy(self, name: str = "learned") -> LearnedPolicy:
-        return LearnedPolicy(self.qmap, self.spec.mirror, name)
+        return LearnedPolicy(self.qmap, self.spec.mirror, name, self.compensate)
 
 
 def make_config(
@@ -99,6 +100,7 @@ def make_config(
     alpha0: float = 0.4,
     alpha1: float = 0.01,
     max_actions: int = 20,
+    compensate: bool = False,
 ) -> TrainConfig:
     x_lo, x_hi, y_max = working_area(preset)
     return TrainConfig(
@@ -122,6 +124,7 @@ def make_config(
         mirror=int(mirror),
         mode=MODES[mode],
         max_actions=int(max_actions),
+        compensate=int(compensate),
     )
 
 
@@ -136,29 +139,33 @@ def train(
     eval_seed: int = DEFAULT_TEST_SEED,
     chunk: int = 250_000,
     progress: Callable[[str], None] | None = None,
+    compensate: bool = False,
     **config: float,
 ) -> TrainResult:
     """Train a Q-function map on ``preset`` for ``steps`` transitions with ``seed``.
 
     With ``eval_every`` > 0 the greedy policy is scored on ``eval_cases`` test cases every
-    that many steps and at the end; the scores form the learning curve.
+    that many steps and at the end; the scores form the learning curve. ``compensate`` trains
+    (and scores) a policy that decides on the state predicted to when its action takes effect.
     """
     if steps <= 0:
         raise ValueError(f"steps must be positive, got {steps}")
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; use {' or '.join(MODES)}")
     qmap = spec.build()
-    cfg = make_config(preset, steps, mode, spec.mirror, **config)
+    cfg = make_config(preset, steps, mode, spec.mirror, compensate=compensate, **config)
     seed_kernel_rng(seed)
     row = np.zeros(STATE_SIZE)
     obs = np.zeros(STATE_SIZE)
     carry = np.zeros(4)
     stats = np.zeros(N_STATS)
-    result = TrainResult(qmap, spec, steps, seed)
+    result = TrainResult(qmap, spec, steps, seed, compensate=compensate)
     policy = result.policy()
     marks = set(range(eval_every, steps, eval_every)) if eval_every > 0 else set()
     if eval_every > 0:
         marks.add(steps)
+    args = (qmap.kind, qmap.knots, qmap.counts, qmap.strides, qmap.W, cfg)
+    q_learn(*args, 0, 0, row, obs, carry, stats)  # compile or load the kernel before timing
     done = 0
     t_train = 0.0
     t0 = time.perf_counter()
@@ -168,20 +175,7 @@ def train(
         if upcoming:
             nxt = min(upcoming)
         t1 = time.perf_counter()
-        q_learn(
-            qmap.kind,
-            qmap.knots,
-            qmap.counts,
-            qmap.strides,
-            qmap.W,
-            cfg,
-            nxt - done,
-            done,
-            row,
-            obs,
-            carry,
-            stats,
-        )
+        q_learn(*args, nxt - done, done, row, obs, carry, stats)
         t_train += time.perf_counter() - t1
         done = nxt
         rate = done / t_train if t_train > 0 else math.nan

@@ -36,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-mirror", action="store_true", help="do not use the mirror symmetry")
     p.add_argument(
+        "--compensate",
+        action=argparse.BooleanOptionalAction,
+        help="decide on the state predicted to when the action takes effect (default: on for "
+        "presets with delays)",
+    )
+    p.add_argument(
         "--eval-every",
         type=int,
         help="score the greedy policy every N steps (default: steps/10; 0: never)",
@@ -66,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
     eval_every = args.eval_every if args.eval_every is not None else max(args.steps // 10, 1)
     if eval_every < 0:
         raise UsageError(f"--eval-every must be >= 0, got {eval_every}")
+    compensate = args.compensate
+    if compensate is None:
+        compensate = bool(preset.command_delay_cycles or preset.observation_delay_cycles)
     progress = None if args.quiet else progress_line
     result = train(
         preset,
@@ -76,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         eval_every=eval_every,
         eval_cases=args.eval_cases,
         progress=progress,
+        compensate=compensate,
     )
     if progress is not None and sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -87,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         "sizes": list(spec.sizes),
         "curve": result.curve,
     }
-    save_policy(out, PolicyFile(result.qmap, spec.mirror, preset.name, meta))
+    save_policy(out, PolicyFile(result.qmap, spec.mirror, preset.name, meta, compensate))
     last = result.curve[-1] if result.curve else {}
     data = {
         "out": str(out),
@@ -95,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         "map": kind,
         "sizes": list(spec.sizes),
         "mirror": spec.mirror,
+        "compensate": compensate,
         "mode": args.mode,
         "steps": args.steps,
         "seed": args.seed,
