@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
+from sim.batch import Episode
+from tribots.model import CYCLE_DT
+from tribots.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 from tribots.types import SensorFrame
 
 
@@ -44,11 +46,14 @@ class SensorModel:
         self.noise = noise or NoiseModel()
         self._rng = np.random.default_rng(seed)
         self._seq = 0
+        self.last_outlier = False
+        """Whether the last frame's ball detection was a false one (for scoring filters)."""
 
     def frame(self, row: np.ndarray, t: float) -> SensorFrame:
         """The frame of state ``row`` taken at time ``t``; numbered in order of calls."""
         seq = self._seq
         self._seq += 1
+        self.last_outlier = False
         rx, ry, h = float(row[RX]), float(row[RY]), float(row[HEADING])
         vx, vy, w = float(row[RVX]), float(row[RVY]), float(row[OMEGA])
         bx, by = float(row[BX]), float(row[BY])
@@ -65,6 +70,7 @@ class SensorModel:
         if rng.random() < n.ball_miss:
             ball = None
         elif rng.random() < n.outlier:
+            self.last_outlier = True
             ball = (
                 rng.uniform(-n.field_half_length, n.field_half_length),
                 rng.uniform(-n.field_half_width, n.field_half_width),
@@ -73,3 +79,18 @@ class SensorModel:
             sigma = n.ball_sigma + n.ball_sigma_per_m * math.hypot(bx - rx, by - ry)
             ball = (bx + rng.normal(0.0, sigma), by + rng.normal(0.0, sigma))
         return SensorFrame(seq, t, pose, odo, ball)
+
+
+def observation_time(episode: Episode) -> float:
+    """Time of the state ``episode.observe()`` returns now (older on presets with a delay)."""
+    return max(0, episode.cycle - episode.preset.observation_delay_cycles) * CYCLE_DT
+
+
+def sense(episode: Episode, sensors: SensorModel) -> SensorFrame | None:
+    """The frame a controller receives at the episode's current cycle, stamped with the time
+    its state was taken; None when the delay leaves nothing new (the second cycle on a preset
+    with a one-cycle observation delay sees the initial state again)."""
+    d = episode.preset.observation_delay_cycles
+    if 0 < episode.cycle <= d:
+        return None
+    return sensors.frame(episode.observe(), observation_time(episode))

@@ -12,6 +12,7 @@ from tribots.commands.common import add_command, emit
 BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("sim.bench", "bench_sim"),
     "train": ("tribots.bench", "bench_train"),
+    "worldmodel": ("tribots.bench_worldmodel", "bench_worldmodel"),
 }
 """name -> (module, function); the function takes no arguments and returns a dict."""
 

@@ -1,0 +1,234 @@
+"""Ball filter: a linear Kalman filter (filterpy) over position and velocity in the world frame.
+
+The state is ``x = [px, py, vx, vy]``. Between frames the ball rolls as the reference model
+says: it slows at a constant rate along its direction of motion and stops; it never rolls
+back. That deceleration is known, so it enters as a known input ``u`` (with ``B = I``: ``u`` is
+the change it makes over the step, worked out in closed form including the stop) rather than
+as process noise. The covariance is propagated with the plain constant-velocity ``F``: the
+stop is not linearised, which keeps the covariance on the safe side near zero speed.
+
+Detections are tested against the prediction with the Mahalanobis distance before they are
+used; a track starts tentative and is reported only once ``ball_confirm_after`` detections
+agree, so a single false detection neither starts a track nor drags one away. A track that
+goes ``ball_lost_after`` frames without an accepted detection is dropped and the next
+detection starts a new one.
+
+filterpy 2.0.0 pitfall: ``KalmanFilter.update(z, H=...)`` with a 1-D ``z`` broadcasts the
+residual to (2, 2) and silently turns ``x`` into a (4, 2) array. Every measurement here is
+made a (2, 1) column first and the state's shape is checked after each update.
+"""
+
+import math
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from worldmodel.config import WorldModelConfig
+
+NONE, TENTATIVE, CONFIRMED = "none", "tentative", "confirmed"
+"""Track status: no track, a track not yet reported, a reported track."""
+
+_H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+
+
+def roll(
+    px: float, py: float, vx: float, vy: float, dt: float, decel: float
+) -> tuple[float, float, float, float]:
+    """Where a ball rolling with constant deceleration is after ``dt``: it stops, never reverses.
+
+    The closed form of the spec's per-step rule; the same for any ``dt``, so predictions do not
+    depend on how time is cut up.
+    """
+    s = math.hypot(vx, vy)
+    if s == 0.0 or decel <= 0.0:
+        return px + vx * dt, py + vy * dt, vx, vy
+    t_roll = s / decel
+    if dt >= t_roll:
+        d = 0.5 * s * t_roll
+        return px + vx / s * d, py + vy / s * d, 0.0, 0.0
+    s_new = s - decel * dt
+    d = 0.5 * (s + s_new) * dt
+    return px + vx / s * d, py + vy / s * d, vx / s * s_new, vy / s * s_new
+
+
+def transition(dt: float) -> np.ndarray:
+    """Constant-velocity transition over ``dt`` (the covariance's model)."""
+    F = np.eye(4)
+    F[0, 2] = F[1, 3] = dt
+    return F
+
+
+def process_noise(dt: float, sigma_a: float) -> np.ndarray:
+    """Piecewise-constant white acceleration of spread ``sigma_a`` over ``dt``, per axis."""
+    q = sigma_a * sigma_a
+    pp, pv, vv = 0.25 * dt**4 * q, 0.5 * dt**3 * q, dt * dt * q
+    return np.array(
+        [[pp, 0.0, pv, 0.0], [0.0, pp, 0.0, pv], [pv, 0.0, vv, 0.0], [0.0, pv, 0.0, vv]]
+    )
+
+
+def _inv2(S: np.ndarray) -> np.ndarray:
+    # closed-form 2x2 inverse: np.linalg.inv costs more than the rest of the update
+    (a, b), (c, d) = S.tolist()
+    det = a * d - b * c
+    return np.array([[d / det, -b / det], [-c / det, a / det]])
+
+
+class BallFilter:
+    """Track of one ball; see the module notes for the model and the track rules."""
+
+    def __init__(self, config: WorldModelConfig) -> None:
+        self.cfg = config
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        kf.H = _H.copy()
+        kf.B = np.eye(4)
+        kf.inv = _inv2
+        # F, Q and R change with the frame interval and the distance: they are updated in
+        # place on the filter (the object form), not passed per call, which costs more
+        kf.F = transition(0.0)
+        kf.Q = process_noise(0.0, config.ball_accel_sigma)
+        self.kf = kf
+        self.status = NONE
+        self.t = math.nan
+        """Time the state refers to."""
+        self.hits = 0
+        """Detections accepted by the current track."""
+        self.missed = 0
+        """Frames in a row without an accepted detection."""
+        self.t_hit = math.nan
+        """Time of the last accepted detection."""
+        self.t_start = math.nan
+        self.gated = 0
+        self.started = 0
+        self.lost = 0
+        self.last_d2 = math.nan
+        """Mahalanobis distance squared of the last detection tested against a track."""
+        self.last_outcome = "missed"
+        self._u = np.zeros((4, 1))
+        self._mats: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    @property
+    def confirmed(self) -> bool:
+        return self.status == CONFIRMED
+
+    @property
+    def x(self) -> np.ndarray:
+        """State (4,) at ``self.t``."""
+        return self.kf.x[:, 0]
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.kf.P
+
+    def predict(self, t: float) -> None:
+        """Move the track to time ``t`` (no-op without a track or for ``t`` not later)."""
+        if self.status == NONE:
+            self.t = t
+            return
+        dt = t - self.t
+        if not dt > 0.0:
+            return
+        px, py, vx, vy = self.kf.x[:, 0].tolist()
+        nx, ny, nvx, nvy = roll(px, py, vx, vy, dt, self.cfg.ball_decel)
+        # u: what the deceleration adds to the constant-velocity prediction F x
+        u = self._u
+        u[0, 0] = nx - (px + vx * dt)
+        u[1, 0] = ny - (py + vy * dt)
+        u[2, 0] = nvx - vx
+        u[3, 0] = nvy - vy
+        self.kf.F, self.kf.Q = self._matrices(dt)
+        self.kf.predict(u=u)
+        self.t = t
+
+    def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        # F and Q for dt, kept for the few intervals that recur (the frame interval, the
+        # prediction horizon). Frame times like k * 0.04 differ from 0.04 in the last bits: a
+        # nanosecond off in the covariance's model is nothing, rebuilding it each frame is not
+        key = round(dt, 9)
+        m = self._mats.get(key)
+        if m is None:
+            if len(self._mats) >= 8:
+                self._mats.clear()
+            m = self._mats[key] = (transition(key), process_noise(key, self.cfg.ball_accel_sigma))
+        return m
+
+    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """State (4,) and covariance (4, 4) predicted to ``t``, leaving the track as it is."""
+        x = self.kf.x[:, 0]
+        dt = t - self.t
+        if self.status == NONE or not dt > 0.0:
+            return x.copy(), self.kf.P.copy()
+        px, py, vx, vy = x.tolist()
+        x_new = np.array(roll(px, py, vx, vy, dt, self.cfg.ball_decel))
+        F, Q = self._matrices(dt)
+        return x_new, F @ self.kf.P @ F.T + Q
+
+    def update(self, z: tuple[float, float] | None, sigma: float) -> str:
+        """Fold in this frame's detection ``z`` (or None) of position noise ``sigma``.
+
+        Call after :meth:`predict` to the frame's time. Returns what became of it (also kept
+        in ``last_outcome``): ``missed``, ``gated``, ``accepted``, ``started`` (a new
+        tentative track) or ``lost`` (this frame ended the track).
+        """
+        self.last_outcome = self._update(z, sigma)
+        return self.last_outcome
+
+    def _update(self, z: tuple[float, float] | None, sigma: float) -> str:
+        cfg = self.cfg
+        if self.status == NONE:
+            if z is None:
+                return "missed"
+            self._start(z, sigma)
+            return "started"
+        if z is None:
+            return self._miss()
+        zx, zy = float(z[0]), float(z[1])
+        x, P = self.kf.x, self.kf.P
+        r = sigma * sigma
+        yx, yy = zx - x[0, 0], zy - x[1, 0]
+        a, b, d = P[0, 0] + r, P[0, 1], P[1, 1] + r
+        d2 = (d * yx * yx - 2.0 * b * yx * yy + a * yy * yy) / (a * d - b * b)
+        self.last_d2 = d2
+        if not d2 <= cfg.ball_gate:
+            self.gated += 1
+            if self.status == TENTATIVE:
+                # the tentative track disagrees with this one: one of them was false; the
+                # newer is the better bet (a false start would otherwise block the real ball)
+                self._start(z, sigma)
+                return "started"
+            return self._miss(z, sigma)
+        R = self.kf.R
+        R[0, 0] = R[1, 1] = r
+        self.kf.update(np.array([[zx], [zy]]))
+        if self.kf.x.shape != (4, 1):
+            raise AssertionError(f"ball state lost its column shape: {self.kf.x.shape}")
+        self.hits += 1
+        self.missed = 0
+        self.t_hit = self.t
+        if self.status == TENTATIVE and self.hits >= cfg.ball_confirm_after:
+            self.status = CONFIRMED
+        return "accepted"
+
+    def _start(self, z: tuple[float, float], sigma: float) -> None:
+        s2 = self.cfg.ball_init_speed_sigma**2
+        r = sigma * sigma
+        self.kf.x = np.array([[float(z[0])], [float(z[1])], [0.0], [0.0]])
+        self.kf.P = np.diag([r, r, s2, s2])
+        self.status = CONFIRMED if self.cfg.ball_confirm_after <= 1 else TENTATIVE
+        self.hits = 1
+        self.missed = 0
+        self.t_hit = self.t_start = self.t
+        self.started += 1
+
+    def _miss(self, z: tuple[float, float] | None = None, sigma: float = 0.0) -> str:
+        self.missed += 1
+        cfg = self.cfg
+        if self.missed >= cfg.ball_lost_after or self.t - self.t_hit > cfg.ball_max_coast:
+            if self.status == CONFIRMED:
+                self.lost += 1
+            self.status = NONE
+            self.hits = 0
+            if z is not None:
+                self._start(z, sigma)
+            return "lost"
+        return "gated" if z is not None else "missed"
