@@ -38,79 +38,69 @@ class Experiment:
     paper_source: str = ""
 
 
+# The paper's figures for each section, and where they are stated.
+_GRID = {"intercept": 0.55, "mean_time": 0.95}
+_GRID_SRC = "§4.1, Figure 5 (55% after 15 M steps; 1.05 s falling to 0.95 s)"
+_LATTICE = {"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63}
+_LATTICE_SRC = "§4.2, Figures 6 and 7 (36% after 13 M steps; contact 70%, naive 63%)"
+_DELAY = {"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31}
+_DELAY_SRC = "§4.3 (18% intercept, 66% contact; naive contact 31%)"
+_STEPS = 25_000_000
+
+
+def _exp(key: str, title: str, preset: str, map_: str, paper: dict, src: str, **kw) -> Experiment:
+    return Experiment(
+        key,
+        title,
+        preset,
+        map_,
+        kw.pop("mode", "trajectory"),
+        _STEPS,
+        paper=paper,
+        paper_source=src,
+        **kw,
+    )
+
+
 PAPER_EXPERIMENTS: tuple[Experiment, ...] = (
-    Experiment(
-        "grid",
-        "§4.1 grid map",
-        "grid",
-        "grid",
-        "trajectory",
-        25_000_000,
-        paper={"intercept": 0.55, "mean_time": 0.95},
-        paper_source="§4.1, Figure 5 (55% after 15 M steps; 1.05 s falling to 0.95 s)",
-    ),
-    Experiment(
+    _exp("grid", "§4.1 grid map", "grid", "grid", _GRID, _GRID_SRC),
+    _exp(
         "grid-nomirror",
         "§4.1 grid map, no mirror symmetry",
         "grid",
         "grid",
-        "trajectory",
-        25_000_000,
+        _GRID,
+        _GRID_SRC,
         mirror=False,
-        paper={"intercept": 0.55, "mean_time": 0.95},
-        paper_source="§4.1, Figure 5",
     ),
-    Experiment(
-        "lattice",
-        "§4.2 lattice map",
-        "lattice",
-        "lattice",
-        "trajectory",
-        25_000_000,
-        paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
-        paper_source="§4.2, Figures 6 and 7 (36% after 13 M steps; contact 70%, naive 63%)",
-    ),
-    Experiment(
+    _exp("lattice", "§4.2 lattice map", "lattice", "lattice", _LATTICE, _LATTICE_SRC),
+    _exp(
         "lattice-transition",
         "§4.2 lattice map, single transitions from lattice points (the paper's training)",
         "lattice",
         "lattice",
-        "transition",
-        25_000_000,
-        paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
-        paper_source="§4.2, Figures 6 and 7",
+        _LATTICE,
+        _LATTICE_SRC,
+        mode="transition",
     ),
-    Experiment(
+    _exp(
         "lattice-nomirror",
         "§4.2 lattice map, no mirror symmetry",
         "lattice",
         "lattice",
-        "trajectory",
-        25_000_000,
+        _LATTICE,
+        _LATTICE_SRC,
         mirror=False,
-        paper={"intercept": 0.36, "contact": 0.70, "naive_contact": 0.63},
-        paper_source="§4.2, Figures 6 and 7",
     ),
-    Experiment(
-        "delay",
-        "§4.3 lattice map with delays",
-        "delay",
-        "lattice",
-        "trajectory",
-        25_000_000,
-        paper={"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31},
-        paper_source="§4.3 (18% intercept, 66% contact; naive contact 31%)",
-    ),
-    Experiment(
+    _exp("delay", "§4.3 lattice map with delays", "delay", "lattice", _DELAY, _DELAY_SRC),
+    _exp(
         "delay-compensated",
         "§4.3 lattice map with delays, deciding on the state predicted to when the action acts",
         "delay",
         "lattice",
-        "trajectory",
-        25_000_000,
+        _DELAY,
+        _DELAY_SRC,
         compensate=True,
-        paper={"intercept": 0.18, "contact": 0.66, "naive_contact": 0.31},
-        paper_source="§4.3",
     ),
 )
 
