@@ -4,4 +4,14 @@ A new subcommand is a new module here and one entry in ``COMMANDS``; ``tribots.c
 the parser from this list. Benchmarks register in :mod:`tribots.commands.bench`.
 """
 
-COMMANDS = ("run", "eval", "train", "experiment", "bench", "presets")
+COMMANDS = (
+    "run",
+    "eval",
+    "train",
+    "experiment",
+    "bench",
+    "presets",
+    "tree",
+    "behaviours",
+    "scenario",
+)

@@ -13,6 +13,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("sim.bench", "bench_sim"),
     "train": ("tribots.bench", "bench_train"),
     "worldmodel": ("tribots.bench_worldmodel", "bench_worldmodel"),
+    "tree": ("tribots.bench_tree", "bench_tree"),
 }
 """name -> (module, function); the function takes no arguments and returns a dict."""
 
