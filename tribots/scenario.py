@@ -8,8 +8,10 @@ cycle. No network, no filters: for tests, and to compare trees on the same test 
 The world source is pluggable (:class:`WorldSource`). :class:`TruthSource` gives the truth
 (``sim.truth.world_state_from_row``) of what a controller may see: ``Episode.observe()``, as
 old as the preset's observation delay, as the batch scorer gives its policies; so a tree of
-``catch`` alone scores what ``tribots eval --policy catch`` does. The world model (issue 5)
-will come in as another source, fed by the simulator's sensor frames.
+``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
+gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or not)
+and predicted to the time the command takes effect; trees then run with no delays of their
+own (:func:`preset_defaults` with ``compensated=True``), as the world model compensates.
 
 A tree is built afresh for each episode (``make_tree``), so that no state carries over.
 """
@@ -38,6 +40,7 @@ from tribots.types import DriveCommand, WorldState
 
 __all__ = [
     "EpisodeResult",
+    "EstimateSource",
     "ScenarioResult",
     "TruthSource",
     "WorldSource",
@@ -67,6 +70,43 @@ class WorldSource(Protocol):
         """The command sent this cycle, and the acceleration it was turned into."""
 
 
+class EstimateSource:
+    """The world model's estimate from the simulator's sensor frames, as on the robot.
+
+    Each episode gets a fresh :class:`worldmodel.WorldModel` set up with the preset's delays
+    and a sensor model seeded from ``seed`` and the episode's number, so a run is repeatable.
+    """
+
+    name = "estimate"
+
+    def __init__(self, noisy: bool = True, seed: int = 0) -> None:
+        self.noisy = noisy
+        self.seed = seed
+        self._episodes = 0
+        self._t_now = 0.0
+
+    def reset(self, episode: Episode) -> None:
+        from sim.sensors import SensorModel
+        from worldmodel import WorldModel, WorldModelConfig
+
+        self.model = WorldModel(WorldModelConfig.for_preset(episode.preset))
+        self.sensors = SensorModel(self.noisy, seed=self.seed * 1_000_003 + self._episodes)
+        self._episodes += 1
+
+    def world(self, episode: Episode) -> WorldState:
+        from sim.sensors import sense
+
+        frame = sense(episode, self.sensors)
+        if frame is not None:
+            self.model.observe(frame)
+        self._t_now = episode.cycle * CYCLE_DT
+        return self.model.estimate(self._t_now)
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        # the model predicts through what the drive will really do, not the request
+        self.model.command_issued(DriveCommand(*acceleration), self._t_now)
+
+
 class TruthSource:
     """The exact state a controller may see (``Episode.observe()``), as a ``WorldState``
     stamped with the time it refers to."""
@@ -85,32 +125,36 @@ class TruthSource:
 
 
 def learned_alone(
-    policy: str | Path, preset: Preset | None = None, name: str = "learned alone"
+    policy: str | Path,
+    preset: Preset | None = None,
+    name: str = "learned alone",
+    compensated: bool = False,
 ) -> Behaviour:
     """A tree that plays a learned policy wherever there is a ball (no working-area gate), as
     the batch scorer plays it on ``preset`` (its speed limit and delays, for a compensating
     policy)."""
-    d = preset_defaults(preset) if preset is not None else {}
+    d = preset_defaults(preset, compensated) if preset is not None else {}
     d.pop("horizon", None)
     learned = LearnedIntercept("learned", policy=policy, gated=False, **d)
     return PriorityArbitrator(name, [learned, Stop()])
 
 
-def catch_alone(preset: Preset, name: str = "catch alone") -> Behaviour:
+def catch_alone(preset: Preset, name: str = "catch alone", compensated: bool = False) -> Behaviour:
     """A tree of ``catch`` for every ball, configured as the batch policy is for ``preset``."""
-    d = preset_defaults(preset)
+    d = preset_defaults(preset, compensated)
     return PriorityArbitrator(name, [CatchIntercept("catch", **d), Stop()])
 
 
-def preset_defaults(preset: Preset) -> dict[str, object]:
+def preset_defaults(preset: Preset, compensated: bool = False) -> dict[str, object]:
     """Parameters a tree should take from the simulated robot and loop: its speed limit, the
-    episode length as the planning horizon, and the preset's delays (used by ``catch`` only,
-    as the true state is not latency-compensated)."""
+    episode length as the planning horizon, and the preset's delays, which behaviours predict
+    through themselves unless the world state is already ``compensated`` (the world model's
+    estimate is predicted to the time the command takes effect)."""
     return {
         "v_max": preset.v_max,
         "horizon": preset.max_time,
-        "command_delay_cycles": preset.command_delay_cycles,
-        "observation_delay_cycles": preset.observation_delay_cycles,
+        "command_delay_cycles": 0 if compensated else preset.command_delay_cycles,
+        "observation_delay_cycles": 0 if compensated else preset.observation_delay_cycles,
     }
 
 

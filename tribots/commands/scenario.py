@@ -49,6 +49,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "learned policy, played everywhere), 'catch', both (default: learned,catch) or 'none'",
     )
     p.add_argument("--policy", help="policy file for 'learned alone' (default: the tree's)")
+    p.add_argument(
+        "--world",
+        choices=["truth", "estimate", "both"],
+        default="truth",
+        help="what the behaviours see: the true state, the world model's estimate from the "
+        "simulator's sensor frames, or both side by side (default: truth)",
+    )
+    p.add_argument(
+        "--clean",
+        action="store_true",
+        help="noise-free sensor frames for the estimate (default: the noisy sensors)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -65,16 +77,18 @@ def run(args: argparse.Namespace) -> int:
     bad = [c for c in compare if c not in ALONE]
     if bad:
         raise UsageError(f"--compare: unknown {bad[0]!r}; use learned, catch, both or none")
+    notes: list[str] = []
     try:
         cfg = load_config(args.config)
-        defaults = preset_defaults(preset)
-        probe = cfg.build(defaults)
+        probe = cfg.build(preset_defaults(preset))
     except ConfigError as e:
         raise UsageError(str(e)) from None
     progress = None if args.quiet else progress_line
+    from tribots.scenario import EstimateSource, TruthSource
+
+    sources = {"truth": ["truth"], "estimate": ["estimate"], "both": ["truth", "estimate"]}
     tree_name = "tree " + (cfg.source if args.config else "(default)")
-    runs = [(tree_name, lambda: cfg.build(defaults))]
-    notes = []
+    policy = None
     if "learned" in compare:
         policy = args.policy
         if policy is None:
@@ -88,19 +102,42 @@ def run(args: argparse.Namespace) -> int:
                 learned_alone(policy, preset)
             except (PolicyFileError, ValueError) as e:
                 raise UsageError(str(e)) from None
-            runs.append(("learned alone", lambda p=policy: learned_alone(p, preset)))
-    if "catch" in compare:
-        runs.append(("catch alone", lambda: catch_alone(preset)))
     results = []
-    for name, make in runs:
-        results.append(
-            run_scenarios(make, preset, args.cases, args.seed, name=name, progress=progress)
-        )
+    for world in sources[args.world]:
+        comp = world == "estimate"
+        if comp:
+            source = lambda: EstimateSource(noisy=not args.clean, seed=args.seed)  # noqa: E731
+        else:
+            source = TruthSource
+        d = preset_defaults(preset, compensated=comp)
+        runs = [(tree_name, lambda d=d: cfg.build(d))]
+        if policy is not None:
+            runs.append(
+                ("learned alone", lambda c=comp: learned_alone(policy, preset, compensated=c))
+            )
+        if "catch" in compare:
+            runs.append(("catch alone", lambda c=comp: catch_alone(preset, compensated=c)))
+        for name, make in runs:
+            label = f"{name} [{world}]" if args.world == "both" else name
+            results.append(
+                run_scenarios(
+                    make,
+                    preset,
+                    args.cases,
+                    args.seed,
+                    source=source,
+                    name=label,
+                    progress=progress,
+                )
+            )
     w = max(len(r.tree) for r in results)
-    lines = [
-        f"scenario: {args.cases} test cases of {preset.name} (seed {args.seed}), "
-        f"world source: {results[0].source}"
-    ]
+    noise = "clean" if args.clean else "noisy"
+    world = {
+        "truth": "the true state",
+        "estimate": f"world-model estimate ({noise} sensors)",
+        "both": f"true state and world-model estimate ({noise} sensors)",
+    }[args.world]
+    lines = [f"scenario: {args.cases} test cases of {preset.name} (seed {args.seed}), {world}"]
     lines.append(f"  {'':<{w}}  {'intercept':<24}{'contact':<24}mean time   s/episode")
     for r in results:
         lines.append(
@@ -116,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
         "preset": preset.name,
         "cases": args.cases,
         "seed": args.seed,
-        "source": results[0].source,
+        "world": args.world,
+        "noisy": not args.clean,
         "runs": [r.to_dict() for r in results],
         "notes": notes,
     }
