@@ -1,1 +1,8 @@
-"""Drivers: the ZeroMQ wire protocol, controller-side driver and robot-side bridge (issue 6)."""
+"""Drivers: the ZeroMQ link between the controller and a robot-side peer (``docs/protocol.md``).
+
+``protocol`` (messages, encoding, validation), ``driver`` (controller side), ``bridge`` (robot
+side with the motor watchdog), ``backends`` and ``hardware`` (what a bridge drives),
+``security`` (loopback binding, CurveZMQ keys), ``record`` and ``replay`` (crash-safe logs),
+``conformance`` (checks any robot-side peer), ``steps`` (simple controller steps),
+``bench`` (``tribots bench link``), ``process`` (peer processes for tests and benchmarks).
+"""

@@ -6,7 +6,7 @@ the world model's estimate, and compare the two; both are ``WorldState``.
 
 import numpy as np
 
-from sim.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
+from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 from tribots.types import BallState, RobotState, WorldState
 
 

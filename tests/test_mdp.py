@@ -15,7 +15,19 @@ from hypothesis import strategies as st
 from sim.cases import make_cases
 from sim.physics import clip_acceleration, physics_step
 from sim.presets import PRESETS
-from sim.state import (
+from tribots.mdp import (
+    FAIL_VALUE,
+    GAMMA,
+    INTERCEPT_REWARD,
+    N_ACTIONS,
+    STATE_DIM,
+    STEP_REWARD,
+    action_acceleration,
+    canonical_state,
+    mdp_state,
+    mirror_action,
+)
+from tribots.state import (
     BSPEED,
     BUX,
     BUY,
@@ -31,18 +43,6 @@ from sim.state import (
     RVY,
     RX,
     RY,
-)
-from tribots.mdp import (
-    FAIL_VALUE,
-    GAMMA,
-    INTERCEPT_REWARD,
-    N_ACTIONS,
-    STATE_DIM,
-    STEP_REWARD,
-    action_acceleration,
-    canonical_state,
-    mdp_state,
-    mirror_action,
 )
 
 FAST = settings(max_examples=100, deadline=None)

@@ -16,7 +16,6 @@ import tribots.qlearn
 from sim import get_preset, score_policy
 from sim.batch import BatchSim
 from sim.cases import make_cases
-from sim.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
 from tribots.learned import LearnedPolicy
 from tribots.mdp import mdp_state
 from tribots.qlearn import (
@@ -31,6 +30,7 @@ from tribots.qlearn import (
     seed_kernel_rng,
     state_row_from_mdp,
 )
+from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
 from tribots.train import MapSpec, make_config, paper_map, train
 
 GRID = get_preset("grid")

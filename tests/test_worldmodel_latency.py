@@ -13,8 +13,8 @@ import pytest
 
 from sim import Episode, get_preset, make_cases, make_policy
 from sim.sensors import SensorModel, sense
-from sim.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
 from tribots.model import wrap_angle
+from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
 from tribots.types import DriveCommand, SensorFrame
 from worldmodel import WorldModel, WorldModelConfig
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from sim import Episode, get_preset, make_cases, make_policy
 from sim.sensors import SensorModel, sense
-from sim.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
 from tribots.model import CYCLE_DT, wrap_angle
+from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
 from tribots.types import DriveCommand, SensorFrame, WorldState
 from worldmodel import WorldModel, WorldModelConfig
 

@@ -52,7 +52,14 @@ class LearnedPolicy:
                 predict_rows(obs, active, self._issued, first, self._v_max, self._pred)
                 state = self._pred
             greedy_actions(
-                m.kind, m.knots, m.counts, m.strides, m.W, int(self.mirror), state, active,
+                m.kind,
+                m.knots,
+                m.counts,
+                m.strides,
+                m.W,
+                int(self.mirror),
+                state,
+                active,
                 self._out,
             )
         if h:

@@ -12,6 +12,7 @@ from tribots.commands.common import add_command, emit
 BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("sim.bench", "bench_sim"),
     "train": ("tribots.bench", "bench_train"),
+    "link": ("drivers.bench", "bench_link"),
     "worldmodel": ("tribots.bench_worldmodel", "bench_worldmodel"),
     "tree": ("tribots.bench_tree", "bench_tree"),
 }

@@ -1,0 +1,528 @@
+"""The robot side of the link: a ZeroMQ ROUTER that serves one controller, a motor watchdog,
+and a pluggable backend (the simulator, the motor boards, a dummy).
+
+The bridge binds (loopback only unless told otherwise), answers a ``hello`` with a ``welcome``,
+and from then on sends that controller a ``frame`` every cycle (``realtime``) or one frame per
+command (``lockstep``). The newest valid command is carried out; if none has arrived for
+``watchdog_s`` (100 ms) the motors stop at once and a ``status`` says so; the next valid
+command starts them again. Every message is validated; a bad one is dropped, counted (the
+count is in every ``pong``) and logged, and the bridge goes on. See ``docs/protocol.md``.
+
+Run one with a backend of your own: ``python -m drivers.bridge --backend MODULE:FACTORY``.
+"""
+
+import argparse
+import importlib
+import logging
+import math
+import sys
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+
+import zmq
+
+from drivers import protocol as P
+from drivers.backends import Backend, DummyBackend, ResetUnsupported
+from drivers.security import (
+    ServerKeys,
+    apply_server_keys,
+    check_bind_endpoint,
+    configure,
+    start_authenticator,
+)
+from tribots.types import DriveCommand, SensorFrame
+
+log = logging.getLogger("drivers.bridge")
+
+MAX_DRAIN = 256
+"""Messages handled in one go before the bridge looks at its clock again."""
+
+
+class MotorWatchdog:
+    """Stops the motors when no valid command has come for ``timeout`` seconds."""
+
+    def __init__(self, timeout: float = P.WATCHDOG_S) -> None:
+        self.timeout = timeout
+        self.last_feed: float | None = None
+        self.stopped = True
+        """Motors start stopped: nothing has been commanded yet."""
+        self.trips = 0
+        self.tripped_at: float | None = None
+
+    def feed(self, now: float) -> bool:
+        """A valid command came at ``now``; True if that restarts stopped motors."""
+        self.last_feed = now
+        was = self.stopped
+        self.stopped = False
+        return was
+
+    def deadline(self) -> float | None:
+        """When the motors stop if nothing comes, or None if they are stopped already."""
+        if self.stopped or self.last_feed is None:
+            return None
+        return self.last_feed + self.timeout
+
+    def check(self, now: float) -> bool:
+        """True if the watchdog fires now (it fires once per silence)."""
+        d = self.deadline()
+        if d is not None and now >= d:
+            self.stopped = True
+            self.trips += 1
+            self.tripped_at = now
+            return True
+        return False
+
+    def force_stop(self) -> bool:
+        was = not self.stopped
+        self.stopped = True
+        return was
+
+
+class Bridge:
+    """One robot-side peer on one endpoint; ``run`` serves until stopped."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        endpoint: str,
+        *,
+        mode: str = "realtime",
+        curve: ServerKeys | None = None,
+        allow_remote: bool = False,
+        name: str | None = None,
+        cycle_s: float = P.CYCLE_S,
+        watchdog_s: float = P.WATCHDOG_S,
+        heartbeat_s: float = P.HEARTBEAT_S,
+    ) -> None:
+        if mode not in P.MODES:
+            raise ValueError(f"mode must be one of {P.MODES}, got {mode!r}")
+        self.backend = backend
+        self.endpoint = check_bind_endpoint(endpoint, allow_remote)
+        self.mode = mode
+        self.curve = curve
+        self.name = name or f"tribots-bridge/{backend.name}"
+        self.cycle_s = cycle_s
+        self.heartbeat_s = heartbeat_s
+        self.watchdog = MotorWatchdog(watchdog_s)
+        self.drops = P.DropCounter("bridge", log)
+        self.bad_out = P.DropCounter("bridge", log)
+        self.counts: Counter[str] = Counter()
+        self.peer: bytes | None = None
+        self.peer_name = ""
+        self.peer_truth = False
+        self.version = P.PROTOCOL_VERSION
+        self.cmd: P.Command | None = None
+        self.held: DriveCommand | None = None
+        """The command the motors carry out (None before the first one)."""
+        self.frame_seq = 0
+        self.ping_seq = 0
+        self.last_tx = 0.0
+        self.last_rx = 0.0
+        self._hello_required_sent: dict[bytes, float] = {}
+        self.ctx: zmq.Context | None = None
+        self.sock: zmq.Socket | None = None
+        self._auth = None
+        self.bound: str | None = None
+        self.t0 = time.monotonic()
+
+    # ------------------------------------------------------------------ lifetime
+
+    def open(self) -> str:
+        """Bind; returns the endpoint actually bound (a ``*`` port resolved)."""
+        self.ctx = zmq.Context()
+        if self.curve is not None:
+            self._auth = start_authenticator(self.ctx, self.curve)
+        sock = self.ctx.socket(zmq.ROUTER)
+        configure(sock)
+        if self.curve is not None:
+            apply_server_keys(sock, self.curve)
+        sock.bind(self.endpoint)
+        self.sock = sock
+        self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
+        log.info(
+            "bridge %s serving on %s (%s, %s%s)",
+            self.name,
+            self.bound,
+            self.mode,
+            self.backend.kind,
+            ", CurveZMQ" if self.curve else "",
+        )
+        return self.bound
+
+    def close(self) -> None:
+        if self.sock is not None:
+            try:
+                self.backend.stop()
+            except Exception:  # noqa: BLE001 - closing must not fail
+                log.exception("bridge: stopping the motors at close failed")
+            self.sock.close(0)
+            self.sock = None
+        if self._auth is not None:
+            self._auth.stop()
+            self._auth = None
+        if self.ctx is not None:
+            self.ctx.term()
+            self.ctx = None
+
+    def __enter__(self) -> "Bridge":
+        if self.sock is None:
+            self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ serving
+
+    def run(
+        self,
+        stop: threading.Event | None = None,
+        max_seconds: float | None = None,
+        on_ready: Callable[[str], None] | None = None,
+    ) -> dict:
+        """Serve until ``stop`` is set or ``max_seconds`` pass; returns the statistics."""
+        if self.sock is None:
+            self.open()
+        assert self.sock is not None and self.bound is not None
+        if on_ready is not None:
+            on_ready(self.bound)
+        poller = zmq.Poller()
+        poller.register(self.sock, zmq.POLLIN)
+        start = time.monotonic()
+        end = start + max_seconds if max_seconds is not None else math.inf
+        next_tick = start + self.cycle_s
+        while (stop is None or not stop.is_set()) and time.monotonic() < end:
+            now = time.monotonic()
+            if self.mode == "realtime" and now >= next_tick:
+                self._tick(now)
+                next_tick += self.cycle_s
+                if next_tick <= now:  # fell behind by a whole cycle: skip, never burst
+                    missed = int((now - next_tick) / self.cycle_s) + 1
+                    self.counts["overrun_cycles"] += missed
+                    next_tick += missed * self.cycle_s
+                continue
+            wake = min(now + 0.05, end)
+            if self.mode == "realtime":
+                wake = min(wake, next_tick)
+            d = self.watchdog.deadline()
+            if d is not None:
+                wake = min(wake, d)
+            if self.peer is not None:
+                wake = min(wake, self.last_tx + self.heartbeat_s)
+            timeout_ms = max(0, math.ceil((wake - now) * 1000))
+            if poller.poll(timeout_ms):
+                self._drain()
+            now = time.monotonic()
+            self._check_watchdog(now)
+            if self.peer is not None and now - self.last_tx >= self.heartbeat_s:
+                self._heartbeat(now)
+        return self.stats()
+
+    def stats(self) -> dict:
+        return {
+            "endpoint": self.bound,
+            "mode": self.mode,
+            "frames_sent": self.counts["frame"],
+            "commands": self.counts["cmd"],
+            "hellos": self.counts["hello"],
+            "watchdog_stops": self.watchdog.trips,
+            "motors_stopped": self.watchdog.stopped,
+            "dropped": self.drops.as_dict(),
+            "counts": dict(self.counts),
+        }
+
+    # ------------------------------------------------------------------ cycle
+
+    def _tick(self, now: float) -> None:
+        """Realtime: carry out the held command for one cycle, then send the frame."""
+        self._check_watchdog(now)
+        if self.peer is None:
+            return  # nobody to serve: a simulator holds still, a robot's motors are stopped
+        self._step()
+        self._send_frame()
+
+    def _step(self) -> None:
+        cmd = None if self.watchdog.stopped else self.held
+        try:
+            self.backend.step(cmd)
+        except Exception:  # noqa: BLE001 - a failing backend must not kill the link
+            self.counts["backend_errors"] += 1
+            log.exception("bridge: the backend failed to carry out a command; stopping motors")
+            self._stop_motors("watchdog")
+
+    def _check_watchdog(self, now: float) -> None:
+        if self.watchdog.check(now):
+            since = now - (self.watchdog.last_feed or now)
+            log.warning(
+                "bridge: watchdog: no valid command for %.0f ms, motors stopped",
+                since * 1000,
+            )
+            self._backend_stop()
+            self._send_status("watchdog")
+
+    def _backend_stop(self) -> None:
+        try:
+            self.backend.stop()
+        except Exception:  # noqa: BLE001
+            self.counts["backend_errors"] += 1
+            log.exception("bridge: the backend failed to stop the motors")
+
+    def _stop_motors(self, reason: str) -> None:
+        if self.watchdog.force_stop():
+            self._backend_stop()
+            self._send_status(reason)
+
+    # ------------------------------------------------------------------ sending
+
+    def _send(self, ident: bytes, msg: P.Message) -> bool:
+        assert self.sock is not None
+        try:
+            data = P.encode(msg, self.version)
+        except ValueError as e:
+            self.counts["invalid_outgoing"] += 1
+            self.bad_out.drop(P.BadMessage("outgoing", str(e)), "this side (not sent)")
+            return False
+        try:
+            self.sock.send_multipart([ident, data], flags=zmq.NOBLOCK)
+        except zmq.Again:
+            self.counts["send_dropped"] += 1
+            return False
+        except zmq.ZMQError as e:
+            self.counts["send_errors"] += 1
+            log.warning("bridge: send failed: %s", e)
+            return False
+        if ident == self.peer:
+            self.last_tx = time.monotonic()
+        return True
+
+    def _send_frame(self) -> None:
+        if self.peer is None:
+            return
+        try:
+            r = self.backend.read(self.peer_truth)
+        except Exception:  # noqa: BLE001
+            self.counts["backend_errors"] += 1
+            log.exception("bridge: the backend failed to read the sensors")
+            return
+        sensor = SensorFrame(
+            self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped
+        )
+        cmd_seq = self.cmd.seq if self.cmd is not None else -1
+        truth = r.truth if self.peer_truth else None
+        if self._send(self.peer, P.Frame(sensor, cmd_seq, r.episode, truth)):
+            self.frame_seq += 1
+            self.counts["frame"] += 1
+
+    def _send_status(self, reason: str) -> None:
+        if self.peer is None:
+            return
+        cmd_seq = self.cmd.seq if self.cmd is not None else -1
+        self._send(self.peer, P.Status(self._now(), self.watchdog.stopped, reason, cmd_seq))
+
+    def _heartbeat(self, now: float) -> None:
+        assert self.peer is not None
+        self.ping_seq += 1
+        self._send(self.peer, P.Ping(self.ping_seq, self._now()))
+
+    def _now(self) -> float:
+        return time.monotonic() - self.t0
+
+    # ------------------------------------------------------------------ receiving
+
+    def _drain(self) -> None:
+        assert self.sock is not None
+        for _ in range(MAX_DRAIN):
+            try:
+                parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
+            except zmq.Again:
+                return
+            except zmq.ZMQError as e:
+                log.warning("bridge: receive failed: %s", e)
+                return
+            ident = parts[0]
+            if len(parts) != 2:
+                self.drops.drop(
+                    P.BadMessage("multipart", f"{len(parts) - 1} parts, a message is one"),
+                    self._who(ident),
+                )
+                continue
+            try:
+                self._handle(ident, parts[1])
+            except P.BadMessage as e:
+                self.drops.drop(e, self._who(ident))
+
+    def _who(self, ident: bytes) -> str:
+        if ident == self.peer:
+            return f"controller {self.peer_name!r}"
+        return f"peer {ident.hex()}"
+
+    def _handle(self, ident: bytes, data: bytes) -> None:
+        now = time.monotonic()
+        msg = P.decode(data, accept=P.ROBOT_ACCEPTS, version=self.version)
+        if isinstance(msg, P.Hello):
+            self._on_hello(ident, msg)
+            return
+        if ident != self.peer:
+            last = self._hello_required_sent.get(ident, -math.inf)
+            if now - last >= 0.1:
+                if len(self._hello_required_sent) > 64:
+                    self._hello_required_sent.clear()
+                self._hello_required_sent[ident] = now
+                self._send(ident, P.Error("hello_required", "say hello first"))
+            raise P.BadMessage("peer", f"a {type(msg).__name__.lower()} before hello")
+        self.last_rx = now
+        if isinstance(msg, P.Command):
+            self._on_command(msg, now)
+        elif isinstance(msg, P.Ping):
+            self.counts["ping"] += 1
+            self._send(ident, P.Pong(msg.seq, msg.t, self.drops.total))
+        elif isinstance(msg, P.Pong):
+            self.counts["pong"] += 1
+        elif isinstance(msg, P.Reset):
+            self._on_reset(ident, msg)
+        elif isinstance(msg, P.Bye):
+            self.counts["bye"] += 1
+            log.info("bridge: controller %r said bye; motors stop", self.peer_name)
+            self._stop_motors("bye")
+            self.peer = None
+
+    def _on_hello(self, ident: bytes, msg: P.Hello) -> None:
+        v = P.pick_version(msg.versions)
+        if v is None:
+            self._send(
+                ident,
+                P.Error(
+                    "version",
+                    f"no common protocol version: offered {list(msg.versions)}",
+                    P.SUPPORTED_VERSIONS,
+                ),
+            )
+            raise P.BadMessage("version", f"hello offers versions {list(msg.versions)} only")
+        self.counts["hello"] += 1
+        if self.peer is not None and ident != self.peer:
+            log.warning(
+                "bridge: controller %r replaces %r; motors stop until it commands",
+                msg.name,
+                self.peer_name,
+            )
+            self._send(self.peer, P.Error("replaced", f"controller {msg.name!r} took over"))
+            self._stop_motors("replaced")
+            self.cmd = None
+        elif self.peer is None:
+            log.info("bridge: controller %r connected", msg.name)
+            self.cmd = None
+        self.peer, self.peer_name, self.peer_truth, self.version = ident, msg.name, msg.truth, v
+        self.last_rx = time.monotonic()
+        b = self.backend
+        self._send(
+            ident,
+            P.Welcome(
+                version=v,
+                name=self.name,
+                kind=b.kind,
+                mode=self.mode,
+                cycle_s=self.cycle_s,
+                watchdog_s=self.watchdog.timeout,
+                heartbeat_s=self.heartbeat_s,
+                max_bytes=P.MAX_MESSAGE_BYTES,
+                a_max=b.a_max,
+                capabilities=tuple(b.capabilities),
+                sim=b.sim_info,
+            ),
+        )
+        self._send_frame()
+
+    def _on_command(self, msg: P.Command, now: float) -> None:
+        if self.cmd is not None and msg.seq <= self.cmd.seq:
+            raise P.BadMessage("order", f"command seq {msg.seq} after {self.cmd.seq}")
+        self.counts["cmd"] += 1
+        self.cmd = msg
+        self.held = msg.cmd
+        if self.watchdog.feed(now):
+            log.info("bridge: valid command again, motors run")
+            self._send_status("command")
+        if self.mode == "lockstep":
+            self._step()
+            self._send_frame()
+
+    def _on_reset(self, ident: bytes, msg: P.Reset) -> None:
+        self.counts["reset"] += 1
+        try:
+            self.backend.reset(msg)
+        except ResetUnsupported as e:
+            self._send(ident, P.Error("unsupported", str(e)[: P.MAX_STR], ref_seq=msg.seq))
+            return
+        except ValueError as e:
+            self._send(ident, P.Error("bad_reset", str(e)[: P.MAX_STR], ref_seq=msg.seq))
+            return
+        # a new episode starts from rest of the drive: zero acceleration until commanded
+        self.held = DriveCommand(0.0, 0.0)
+        self._send_frame()
+
+
+# ----------------------------------------------------------------------------- process
+
+
+def load_factory(spec: str) -> Callable[[], Backend]:
+    """``module:attr`` to the callable it names (a backend class or factory)."""
+    module, sep, attr = spec.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"backend must be MODULE:FACTORY, got {spec!r}")
+    try:
+        obj = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"cannot load backend {spec!r}: {e}") from None
+    if not callable(obj):
+        raise ValueError(f"{spec!r} is not callable")
+    return obj
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m drivers.bridge", description="the robot-side bridge of the tribots link"
+    )
+    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
+    p.add_argument(
+        "--backend",
+        default="drivers.backends:DummyBackend",
+        help="MODULE:FACTORY returning the backend (default: the dummy point robot)",
+    )
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    g.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
+    p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the keys in DIR")
+    p.add_argument("--allow-remote", action="store_true", help="allow a non-loopback endpoint")
+    p.add_argument("--max-seconds", type=float, help="stop after this long")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    try:
+        backend = load_factory(args.backend)()
+        keys = None
+        if args.curve:
+            from drivers.security import load_server_keys
+
+            keys = load_server_keys(args.curve)
+        bridge = Bridge(
+            backend, args.endpoint, mode=args.mode or "realtime", curve=keys,
+            allow_remote=args.allow_remote,
+        )  # fmt: skip
+        bound = bridge.open()
+    except (ValueError, zmq.ZMQError) as e:
+        print(f"bridge: error: {e}", file=sys.stderr)
+        return 2
+    print(f"serving on {bound}", file=sys.stderr, flush=True)
+    try:
+        bridge.run(max_seconds=args.max_seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bridge.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+__all__ = ["Bridge", "DummyBackend", "MotorWatchdog", "load_factory", "main"]

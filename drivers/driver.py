@@ -1,0 +1,484 @@
+"""The controller side of the link: a ZeroMQ DEALER that hands the control loop the newest frame.
+
+:class:`Driver` has no thread of its own; the loop calls it once a cycle and it never blocks
+longer than the timeout it is given:
+
+- ``poll(timeout)`` reads everything that has arrived (validating each message, dropping and
+  counting bad ones), keeps only the newest frame, and returns it, or None if no new frame
+  came within ``timeout``. Older frames that arrived in the same cycle are skipped (counted
+  in ``stats()["superseded"]``): the loop never works through a backlog.
+- ``send(cmd, frame_seq)`` sends a drive command without blocking; an invalid command (a NaN
+  from a behaviour) is replaced by a stop and logged.
+- ``stale`` is True when the robot side has sent nothing valid for ``link_timeout`` (100 ms)
+  or no session is open: the world model is then stale and behaviours must stop
+  (:meth:`cycle` does exactly that: it sends a brake and does not call the controller).
+- When the peer is silent it says hello again every ``hello_interval``; when it stays silent
+  the socket is rebuilt; so a restarted robot side is picked up by itself.
+
+With a :class:`drivers.record.Recorder` every frame received and command sent is logged.
+"""
+
+import logging
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zmq
+
+from drivers import protocol as P
+from drivers.security import ClientKeys, apply_client_keys, configure
+from tribots.types import DriveCommand, SensorFrame
+
+log = logging.getLogger("drivers.driver")
+
+DRAIN_BUDGET_S = 0.01
+"""Longest time one poll spends reading messages before it returns what it has."""
+
+
+@dataclass(frozen=True, slots=True)
+class CycleResult:
+    """What one :meth:`Driver.cycle` did."""
+
+    frame: P.Frame | None
+    command: DriveCommand | None
+    stale: bool
+    seq: int | None
+    """Seq of the command sent, None if none was sent."""
+
+
+class Driver:
+    """The controller's end of the link to one robot-side peer."""
+
+    def __init__(
+        self,
+        endpoint: str,
+        *,
+        curve: ClientKeys | None = None,
+        name: str = "tribots",
+        truth: bool = False,
+        link_timeout: float = P.LINK_TIMEOUT_S,
+        hello_interval: float = 0.1,
+        heartbeat_s: float = P.HEARTBEAT_S,
+        rebuild_after: float = 2.0,
+        recorder=None,
+    ) -> None:
+        self.endpoint = endpoint
+        self.curve = curve
+        self.name = name
+        self.truth = truth
+        self.link_timeout = link_timeout
+        self.hello_interval = hello_interval
+        self.heartbeat_s = heartbeat_s
+        self.rebuild_after = rebuild_after
+        self.recorder = recorder
+        self.drops = P.DropCounter("controller", log)
+        self.counts: Counter[str] = Counter()
+        self.welcome: P.Welcome | None = None
+        self.version = P.PROTOCOL_VERSION
+        self.last_frame: P.Frame | None = None
+        self.last_status: P.Status | None = None
+        self.last_pong: P.Pong | None = None
+        self.last_error: P.Error | None = None
+        self.motors_stopped = True
+        self.replaced = False
+        self._last_seq = -1
+        self._cmd_seq = 0
+        self._ping_seq = 0
+        self._reset_seq = 0
+        self._last_rx = -1e9
+        self._last_tx = -1e9
+        self._last_hello = -1e9
+        self._stale_since: float | None = time.monotonic()
+        self._was_stale = True
+        self._last_stale_stop = -1e9
+        self._pending: P.Frame | None = None
+        self._pending_wire: dict | None = None
+        self.ctx: zmq.Context | None = None
+        self.sock: zmq.Socket | None = None
+        self._poller: zmq.Poller | None = None
+
+    # ------------------------------------------------------------------ lifetime
+
+    def open(self) -> "Driver":
+        if self.ctx is None:
+            self.ctx = zmq.Context()
+        self._make_socket()
+        self._say_hello(time.monotonic())
+        return self
+
+    def _make_socket(self) -> None:
+        assert self.ctx is not None
+        sock = self.ctx.socket(zmq.DEALER)
+        configure(sock)
+        sock.setsockopt(zmq.IMMEDIATE, 1)  # queue nothing for a peer that is not there
+        if self.curve is not None:
+            apply_client_keys(sock, self.curve)
+        sock.connect(self.endpoint)
+        self.sock = sock
+        self._poller = zmq.Poller()
+        self._poller.register(sock, zmq.POLLIN)
+
+    def _rebuild(self) -> None:
+        if self.sock is not None:
+            self.sock.close(0)
+        self.counts["reconnects"] += 1
+        log.info("controller: rebuilding the link to %s", self.endpoint)
+        self._make_socket()
+
+    def close(self, bye: bool = True) -> None:
+        if self.sock is not None:
+            if bye and self.connected:
+                self._send(P.Bye())
+                self.sock.close(100)  # give the bye a moment to leave
+            else:
+                self.sock.close(0)
+            self.sock = None
+        if self.ctx is not None:
+            self.ctx.term()
+            self.ctx = None
+        if self.recorder is not None:
+            self.recorder.close()
+
+    def __enter__(self) -> "Driver":
+        if self.sock is None:
+            self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def connected(self) -> bool:
+        """A session is open (a welcome came and nothing since ended it)."""
+        return self.welcome is not None
+
+    @property
+    def stale(self) -> bool:
+        """No session, or nothing valid from the robot side for ``link_timeout``."""
+        return self.welcome is None or time.monotonic() - self._last_rx > self.link_timeout
+
+    def stats(self) -> dict:
+        return {
+            "connected": self.connected,
+            "stale": self.stale,
+            "frames": self.counts["frame"],
+            "superseded": self.counts["superseded"],
+            "commands": self.counts["cmd"],
+            "reconnects": self.counts["reconnects"],
+            "stale_events": self.counts["stale"],
+            "dropped": self.drops.as_dict(),
+            "counts": dict(self.counts),
+        }
+
+    # ------------------------------------------------------------------ sending
+
+    def _send(self, msg: P.Message) -> dict | None:
+        """Send ``msg`` without blocking; its wire map if it left, else None."""
+        if self.sock is None:
+            return None
+        d = P.to_wire(msg, self.version)
+        data = P.pack(d)
+        try:
+            P.decode(data, version=self.version)
+        except P.BadMessage as e:
+            raise ValueError(str(e)) from None
+        try:
+            self.sock.send(data, flags=zmq.NOBLOCK)
+        except zmq.Again:
+            self.counts["send_dropped"] += 1
+            return None
+        except zmq.ZMQError as e:
+            self.counts["send_errors"] += 1
+            log.warning("controller: send failed: %s", e)
+            return None
+        self._last_tx = time.monotonic()
+        return d
+
+    def send(self, cmd: DriveCommand, frame_seq: int = -1) -> int | None:
+        """Send a drive command answering frame ``frame_seq``; its seq, or None if not sent.
+
+        A command that is not valid on the wire (NaN, infinite, out of range) is not sent:
+        a stop is sent in its place and the error logged. Nothing is sent without a session.
+        """
+        if not self.connected:
+            self.counts["not_connected"] += 1
+            return None
+        self._cmd_seq += 1
+        now = time.monotonic()
+        msg = P.Command(self._cmd_seq, cmd, frame_seq, now)
+        try:
+            d = self._send(msg)
+        except ValueError as e:
+            self.counts["invalid_command"] += 1
+            log.error("controller: the controller produced an invalid command (%s); braking", e)
+            msg = P.Command(self._cmd_seq, DriveCommand.stop(), frame_seq, now)
+            d = self._send(msg)
+        if d is None:
+            return None
+        self.counts["cmd"] += 1
+        if self.recorder is not None:
+            self.recorder.record("cmd", d)
+        return self._cmd_seq
+
+    def reset(
+        self, state: P.InitialState | None = None, case: P.CaseRef | None = None
+    ) -> int | None:
+        """Ask a simulator for a new episode; the seq to look for in ``episode.reset_seq``."""
+        if not self.connected:
+            return None
+        self._reset_seq += 1
+        d = self._send(P.Reset(self._reset_seq, state, case))
+        if d is None:
+            return None
+        if self.recorder is not None:
+            self.recorder.record("reset", d)
+        return self._reset_seq
+
+    def ping(self) -> int | None:
+        self._ping_seq += 1
+        return self._ping_seq if self._send(P.Ping(self._ping_seq, time.monotonic())) else None
+
+    def _say_hello(self, now: float) -> None:
+        self._last_hello = now
+        self._send(P.Hello(P.SUPPORTED_VERSIONS, self.name, self.truth))
+        self.counts["hello"] += 1
+
+    # ------------------------------------------------------------------ receiving
+
+    def poll(self, timeout: float = 0.0) -> P.Frame | None:
+        """The newest frame not handed out before, waiting at most ``timeout`` seconds."""
+        deadline = time.monotonic() + max(0.0, timeout)
+        while True:
+            self._drain()
+            now = time.monotonic()
+            self._service(now)
+            if self._pending is not None:
+                f, self._pending = self._pending, None
+                self._last_seq = f.sensor.seq
+                self.last_frame = f
+                self.counts["frame"] += 1
+                if self.recorder is not None:
+                    self.recorder.record("frame", self._pending_wire)
+                return f
+            left = deadline - now
+            if left <= 0 or self._poller is None:
+                return None
+            wait = min(left, self.hello_interval, self.heartbeat_s)
+            self._poller.poll(max(1, int(wait * 1000)))
+
+    def wait_frame(
+        self, timeout: float, pred: Callable[[P.Frame], bool] | None = None
+    ) -> P.Frame | None:
+        """Poll until a frame satisfying ``pred`` (any frame if None) or ``timeout`` passes."""
+        deadline = time.monotonic() + timeout
+        while True:
+            f = self.poll(max(0.0, deadline - time.monotonic()))
+            if f is not None and (pred is None or pred(f)):
+                return f
+            if time.monotonic() >= deadline:
+                return None
+
+    def _drain(self) -> None:
+        if self.sock is None:
+            return
+        t_end = time.monotonic() + DRAIN_BUDGET_S
+        while time.monotonic() < t_end:
+            try:
+                parts = self.sock.recv_multipart(flags=zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            except zmq.ZMQError as e:
+                log.warning("controller: receive failed: %s", e)
+                return
+            if len(parts) != 1:
+                self.drops.drop(P.BadMessage("multipart", f"{len(parts)} parts, a message is one"))
+                continue
+            try:
+                self._handle(parts[0])
+            except P.BadMessage as e:
+                self.drops.drop(e, f"robot side {self.endpoint}")
+
+    def _handle(self, data: bytes) -> None:
+        d = P.unpack(data)
+        msg = P.from_wire(d, accept=P.CONTROLLER_ACCEPTS, version=self.version)
+        now = time.monotonic()
+        if isinstance(msg, P.Welcome):
+            if msg.version not in P.SUPPORTED_VERSIONS:
+                raise P.BadMessage("version", f"welcome picks version {msg.version}")
+            first = self.welcome is None
+            self.welcome, self.version = msg, msg.version
+            self._last_seq = -1
+            self._pending = None
+            self._last_rx = now
+            self.replaced = False
+            self.counts["welcome"] += 1
+            if first:
+                log.info(
+                    "controller: connected to %s at %s (%s, %s)",
+                    msg.name,
+                    self.endpoint,
+                    msg.kind,
+                    msg.mode,
+                )
+            if self.recorder is not None:
+                self.recorder.record("welcome", d)
+            return
+        if isinstance(msg, P.Error):
+            self.last_error = msg
+            self.counts[f"error_{msg.code}"] += 1
+            if msg.code == "hello_required":
+                if now - self._last_hello >= 0.05:
+                    self._say_hello(now)
+            elif msg.code == "replaced":
+                log.warning("controller: another controller took over the robot: %s", msg.message)
+                self.welcome = None
+                self.replaced = True
+            else:
+                log.warning("controller: the robot side says %s: %s", msg.code, msg.message)
+                if msg.code == "version":
+                    self.welcome = None
+            return
+        if self.welcome is None:
+            raise P.BadMessage("peer", f"a {type(msg).__name__.lower()} before the welcome")
+        self._last_rx = now
+        if isinstance(msg, P.Frame):
+            if msg.sensor.seq <= self._last_seq:
+                raise P.BadMessage("order", f"frame {msg.sensor.seq} after {self._last_seq}")
+            if self._pending is not None:
+                self.counts["superseded"] += 1
+                if self.recorder is not None:
+                    self.recorder.record("frame_skipped", self._pending_wire)
+            self._pending = msg
+            self._pending_wire = d
+            self._last_seq = msg.sensor.seq
+            self.motors_stopped = msg.sensor.motors_stopped
+        elif isinstance(msg, P.Status):
+            self.last_status = msg
+            self.motors_stopped = msg.motors_stopped
+            self.counts["status"] += 1
+            log.info(
+                "controller: robot side reports motors %s (%s)",
+                "stopped" if msg.motors_stopped else "running",
+                msg.reason,
+            )
+            if self.recorder is not None:
+                self.recorder.record("status", d)
+        elif isinstance(msg, P.Ping):
+            self._send(P.Pong(msg.seq, msg.t, self.drops.total))
+        elif isinstance(msg, P.Pong):
+            self.last_pong = msg
+
+    def _service(self, now: float) -> None:
+        """Hello while there is no fresh session, pings while idle, stale bookkeeping."""
+        stale = self.stale
+        if stale:
+            if self._stale_since is None:
+                self._stale_since = now
+            if not self._was_stale:
+                self.counts["stale"] += 1
+                log.warning(
+                    "controller: link stale: nothing from the robot side for %.0f ms",
+                    (now - self._last_rx) * 1000,
+                )
+                if self.recorder is not None:
+                    self.recorder.record("event", {"event": "stale"})
+            if not self.replaced and now - self._last_hello >= self.hello_interval:
+                if now - self._stale_since >= self.rebuild_after:
+                    self._rebuild()
+                    self._stale_since = now
+                self._say_hello(now)
+        else:
+            if self._was_stale:
+                log.info("controller: link fresh")
+                if self.recorder is not None:
+                    self.recorder.record("event", {"event": "fresh"})
+            self._stale_since = None
+            if now - self._last_tx >= self.heartbeat_s:
+                self.ping()
+        self._was_stale = stale
+
+    # ------------------------------------------------------------------ one cycle
+
+    def cycle(
+        self, step: Callable[[SensorFrame], DriveCommand], timeout: float = P.CYCLE_S
+    ) -> CycleResult:
+        """One control cycle: the newest frame to ``step``, its command to the robot.
+
+        While the link is stale ``step`` is not called (the behaviours stop) and a brake is
+        sent once a cycle instead.
+        """
+        frame = self.poll(timeout)
+        if self.stale:
+            seq = None
+            now = time.monotonic()
+            if now - self._last_stale_stop >= P.CYCLE_S * 0.9:
+                self._last_stale_stop = now
+                seq = self.send(DriveCommand.stop())
+            return CycleResult(None, DriveCommand.stop(), True, seq)
+        if frame is None:
+            return CycleResult(None, None, False, None)
+        cmd = step(frame.sensor)
+        return CycleResult(frame, cmd, False, self.send(cmd, frame.sensor.seq))
+
+
+# ----------------------------------------------------------------------------- process
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m drivers.driver ENDPOINT``: run a controller step over the link.
+
+    A controller process for tests and field checks: each frame goes to the step, its
+    command back to the robot side; ``--record LOG`` logs everything for ``tribots replay``.
+    """
+    import argparse
+    import sys
+
+    from drivers.replay import load_step_factory
+
+    p = argparse.ArgumentParser(prog="python -m drivers.driver", description=main.__doc__)
+    p.add_argument("endpoint")
+    p.add_argument("--controller", default="drivers.steps:ChaseBall", help="MODULE:FACTORY")
+    p.add_argument("--seconds", type=float, default=10.0, help="run this long (default 10)")
+    p.add_argument("--cycles", type=int, help="stop after this many commands")
+    p.add_argument("--record", metavar="LOG", help="record frames and commands to LOG")
+    p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the controller keys in DIR")
+    p.add_argument("--reset-on-end", action="store_true", help="reset a simulator's episodes")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    try:
+        step = load_step_factory(args.controller)()
+        keys = None
+        if args.curve:
+            from drivers.security import load_client_keys
+
+            keys = load_client_keys(args.curve)
+    except ValueError as e:
+        print(f"driver: error: {e}", file=sys.stderr)
+        return 2
+    recorder = None
+    if args.record:
+        from drivers.record import Recorder
+
+        recorder = Recorder(args.record, {"controller": args.controller, "endpoint": args.endpoint})
+    n = 0
+    end = time.monotonic() + args.seconds
+    with Driver(args.endpoint, curve=keys, recorder=recorder) as d:
+        print(f"controller on {args.endpoint}", file=sys.stderr, flush=True)
+        while time.monotonic() < end and (args.cycles is None or n < args.cycles):
+            r = d.cycle(step)
+            if r.frame is not None and r.seq is not None:
+                n += 1
+                ep = r.frame.episode
+                if args.reset_on_end and ep is not None and ep.outcome != "running":
+                    d.reset()
+        print(f"controller: {n} commands, stats {d.stats()}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Starting and stopping a peer process (a bridge or ``tribots sim serve``) for tests and
+benchmarks: start it, wait for its ``serving on ENDPOINT`` line, always stop it."""
+
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+from collections import deque
+from collections.abc import Sequence
+
+
+class Peer:
+    """A child process that serves an endpoint; its stderr is kept (the last 200 lines)."""
+
+    def __init__(self, argv: Sequence[str], ready_timeout: float = 60.0) -> None:
+        self.argv = list(argv)
+        self.lines: deque[str] = deque(maxlen=200)
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self._ready: queue.Queue[str | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self.endpoint = self._wait_ready(ready_timeout)
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            if line.startswith("serving on "):
+                self._ready.put(line[len("serving on ") :].strip())
+        self._ready.put(None)  # the process closed its stderr: it ended
+
+    def _wait_ready(self, timeout: float) -> str:
+        try:
+            endpoint = self._ready.get(timeout=timeout)
+        except queue.Empty:
+            endpoint = None
+        if endpoint is None:
+            self.stop()
+            raise RuntimeError(
+                f"peer {' '.join(self.argv)} did not start: " + " | ".join(list(self.lines)[-5:])
+            )
+        return endpoint
+
+    def kill(self) -> None:
+        """SIGKILL: the peer dies mid-whatever, as in a crash."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=10)
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGTERM, then SIGKILL if it does not end within ``timeout``."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+        return self.proc.returncode
+
+    def __enter__(self) -> "Peer":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def sim_serve_argv(
+    endpoint: str, *, preset: str = "lattice", mode: str = "lockstep", extra: Sequence[str] = ()
+) -> list[str]:
+    """The command line of ``tribots sim serve`` in this interpreter."""
+    return [
+        sys.executable,
+        "-m",
+        "tribots.cli",
+        "sim",
+        "serve",
+        "--endpoint",
+        endpoint,
+        "--preset",
+        preset,
+        f"--{mode}",
+        *extra,
+    ]
+
+
+def bridge_argv(
+    endpoint: str, *, backend: str = "drivers.backends:DummyBackend", mode: str = "realtime",
+    extra: Sequence[str] = (),
+) -> list[str]:  # fmt: skip
+    """The command line of a bridge process (``python -m drivers.bridge``)."""
+    return [
+        sys.executable, "-m", "drivers.bridge", "--endpoint", endpoint, "--backend", backend,
+        f"--{mode}", *extra,
+    ]  # fmt: skip

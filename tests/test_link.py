@@ -1,0 +1,406 @@
+"""The link over real sockets in one process: a bridge in a thread, the driver, raw peers.
+
+Newest frame only after a flood, bad input from the robot side, a silent peer noticed within
+100 ms and a restarted one picked up again, the motor watchdog, CurveZMQ refusing peers
+without an allowed key, ipc, invalid commands, record and replay over the link, and lockstep
+giving exactly the in-process episode. All endpoints are on loopback; every loop is bounded.
+"""
+
+import contextlib
+import math
+import tempfile
+import threading
+import time
+
+import msgpack
+import numpy as np
+import pytest
+import zmq
+
+from drivers import protocol as P
+from drivers.backends import DummyBackend, clip_norm
+from drivers.bridge import Bridge
+from drivers.conformance import run_conformance, summary
+from drivers.driver import Driver
+from drivers.record import Recorder, read_log
+from drivers.replay import replay
+from drivers.security import configure, generate_keys, load_client_keys, load_server_keys
+from drivers.steps import ChaseBall, Hold
+from tribots.types import DriveCommand, SensorFrame
+
+T = 5.0  # generous timeout for anything that should take milliseconds
+
+
+@contextlib.contextmanager
+def serving(backend=None, mode="realtime", endpoint="tcp://127.0.0.1:*", curve=None):
+    b = Bridge(backend or DummyBackend(), endpoint, mode=mode, curve=curve)
+    bound = b.open()
+    stop = threading.Event()
+    th = threading.Thread(target=b.run, kwargs={"stop": stop, "max_seconds": 60}, daemon=True)
+    th.start()
+    try:
+        yield b, bound
+    finally:
+        stop.set()
+        th.join(T)
+        b.close()
+
+
+class FakeRobot:
+    """A bare ROUTER standing in for the robot side, to send the driver anything at all."""
+
+    def __init__(self) -> None:
+        self.ctx = zmq.Context()
+        self.sock = self.ctx.socket(zmq.ROUTER)
+        self.sock.setsockopt(zmq.LINGER, 0)
+        self.sock.setsockopt(zmq.SNDHWM, 100_000)
+        self.sock.bind("tcp://127.0.0.1:*")
+        self.endpoint = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
+        self.ident: bytes | None = None
+
+    def accept(self, driver: Driver) -> None:
+        end = time.monotonic() + T
+        while not self.sock.poll(10) and time.monotonic() < end:
+            driver.poll(0.0)  # the driver says hello from its poll until a peer answers
+        ident, data = self.sock.recv_multipart(zmq.NOBLOCK)
+        assert isinstance(P.decode(data), P.Hello)
+        self.ident = ident
+        self.send(P.encode(P.Welcome(1, "fake", "robot", "realtime")))
+
+    def send(self, data: bytes | list[bytes]) -> None:
+        parts = data if isinstance(data, list) else [data]
+        self.sock.send_multipart([self.ident, *parts])
+
+    def frame(self, seq: int, **over) -> bytes:
+        d = P.to_wire(P.Frame(SensorFrame(seq, seq * 0.04, (0, 0, 0), (0, 0, 0), (1.0, 0.0))))
+        d.update(over)
+        return msgpack.packb(d)
+
+    def close(self) -> None:
+        self.sock.close(0)
+        self.ctx.term()
+
+
+@pytest.fixture
+def fake():
+    f = FakeRobot()
+    yield f
+    f.close()
+
+
+def connected_driver(endpoint: str, **kw) -> tuple[Driver, P.Frame]:
+    """A driver with a session, and the first frame (sent right after the welcome)."""
+    d = Driver(endpoint, **kw).open()
+    f = d.wait_frame(T)
+    assert d.connected and f is not None, "no welcome and frame"
+    return d, f
+
+
+def drive(d: Driver, step, f: P.Frame, n: int) -> P.Frame:
+    """Answer ``n`` frames (lockstep: each command brings the next frame)."""
+    for _ in range(n):
+        seq = d.send(step(f.sensor), f.sensor.seq)
+        f = d.wait_frame(T, lambda f, s=seq: f.cmd_seq == s)
+        assert f is not None
+    return f
+
+
+# ------------------------------------------------------------------ controller side
+
+
+def test_driver_hands_out_only_the_newest_frame_after_a_flood(fake):
+    d = Driver(fake.endpoint).open()
+    try:
+        fake.accept(d)
+        n = 3000
+        for seq in range(1, n + 1):
+            fake.send(fake.frame(seq))
+        got = []
+        end = time.monotonic() + T
+        while (not got or got[-1] < n) and time.monotonic() < end:
+            f = d.poll(0.02)
+            if f is not None:
+                got.append(f.sensor.seq)
+                after = d.poll(0.0)  # handed out: only something newer can come next
+                if after is not None:
+                    got.append(after.sensor.seq)
+        assert got and got[-1] == n
+        assert got == sorted(set(got)) and len(got) < n / 10
+        assert d.poll(0.05) is None  # no backlog left behind
+        s = d.stats()
+        assert s["frames"] == len(got) and s["frames"] + s["superseded"] == n
+    finally:
+        d.close()
+
+
+def test_driver_drops_and_counts_bad_messages_from_the_robot_side(fake, caplog):
+    d = Driver(fake.endpoint).open()
+    try:
+        fake.accept(d)
+        good = fake.frame(1)
+        bad = [
+            b"\x00garbage\xc1",
+            b"",
+            good[:-3],
+            good + b"\x01",
+            fake.frame(2, pad=[0] * 5000),  # oversized
+            fake.frame(3, robot_pose=[math.nan, 0.0, 0.0]),
+            fake.frame(4, odometry=[math.inf, 0.0, 0.0]),
+            fake.frame(5, odometry="fast"),
+            fake.frame(6, motors_stopped=1),
+            fake.frame(7, v=0),  # an old protocol version
+            msgpack.packb({"type": "cmd", "v": 1}),  # wrong direction
+            msgpack.packb({"type": "what", "v": 1}),
+            [good, b"second part"],
+        ]
+        with caplog.at_level("WARNING", logger="drivers.driver"):
+            for m in bad:
+                fake.send(m)
+            fake.send(fake.frame(10))
+            fake.send(fake.frame(9))  # older than the last one: out of order
+            f = d.wait_frame(T)
+            d.poll(0.05)
+        assert f is not None and f.sensor.seq == 10
+        assert d.drops.total == len(bad) + 1
+        assert d.drops.by_reason["order"] == 1 and d.drops.by_reason["range"] == 2
+        assert d.drops.by_reason["version"] == 1 and d.drops.by_reason["multipart"] == 1
+        assert any(
+            "controller: dropped a bad message from robot side" in r.getMessage()
+            and "'robot_pose'[0] is nan" in r.getMessage()
+            for r in caplog.records
+        )
+        fake.send(fake.frame(11))
+        assert d.wait_frame(T).sensor.seq == 11  # still fine
+    finally:
+        d.close()
+
+
+def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
+    calls = []
+
+    def step(frame):
+        calls.append(frame.seq)
+        return DriveCommand(0.0, 0.0)
+
+    d = None
+    try:
+        with serving() as (_, endpoint):
+            d, _ = connected_driver(endpoint)
+            end = time.monotonic() + T
+            while len(calls) < 5 and time.monotonic() < end:
+                d.cycle(step)
+            assert len(calls) >= 5 and not d.stale
+        # leaving the block closed the bridge: the robot side is silent from now on
+        t_last = d._last_rx
+        n_calls = len(calls)
+        end = time.monotonic() + T
+        while not d.stale and time.monotonic() < end:
+            d.poll(0.002)
+        noticed = time.monotonic() - t_last
+        assert d.stale
+        assert 0.1 <= noticed < 0.1 + 0.15, f"noticed after {noticed * 1000:.0f} ms"
+        r = d.cycle(step)  # stale: the behaviours do not run, a brake goes out instead
+        assert r.stale and r.command == DriveCommand.stop() and len(calls) == n_calls
+        with serving(endpoint=endpoint):  # the same endpoint again, a fresh bridge
+            end = time.monotonic() + T
+            while len(calls) < n_calls + 3 and time.monotonic() < end:
+                d.cycle(step)
+            assert len(calls) >= n_calls + 3 and not d.stale
+            assert calls[-1] < calls[n_calls - 1]  # the new bridge numbers frames anew
+            assert d.counts["welcome"] >= 2 and d.counts["stale"] >= 1
+    finally:
+        if d is not None:
+            d.close()
+
+
+def test_an_invalid_command_from_the_controller_becomes_a_brake(caplog):
+    backend = DummyBackend()
+    with serving(backend, mode="lockstep") as (_, endpoint):
+        d, f = connected_driver(endpoint)
+        try:
+            with caplog.at_level("ERROR", logger="drivers.driver"):
+                seq = d.send(DriveCommand(math.nan, 1.0), f.sensor.seq)
+                f2 = d.wait_frame(T, lambda f: f.cmd_seq == seq)
+            assert f2 is not None and d.counts["invalid_command"] == 1
+            assert backend.commands[-1] == DriveCommand.stop()
+            assert "invalid command" in caplog.text
+        finally:
+            d.close()
+
+
+# ------------------------------------------------------------------ robot side
+
+
+def test_watchdog_stops_the_motors_within_100ms_and_reports_it():
+    backend = DummyBackend()
+    with serving(backend) as (bridge, endpoint):
+        d, _ = connected_driver(endpoint)
+        try:
+            step = ChaseBall()
+            end = time.monotonic() + T
+            while bridge.counts["cmd"] < 5 and time.monotonic() < end:
+                d.cycle(step)
+            assert not d.motors_stopped
+            t_cmd = time.monotonic()
+            d.send(DriveCommand(1.0, 0.0))
+            end = time.monotonic() + T
+            while (d.last_status is None or not d.last_status.motors_stopped) and (
+                time.monotonic() < end
+            ):
+                d.poll(0.002)
+            t_status = time.monotonic()
+            st = d.last_status
+            assert st.motors_stopped and st.reason == "watchdog"
+            assert 0.1 <= t_status - t_cmd < 0.1 + 0.15
+            assert backend.stops == 1 and bridge.watchdog.trips == 1
+            f = d.wait_frame(T)
+            assert f.sensor.motors_stopped and backend.commands[-1] is None  # braking
+            r = d.cycle(step)
+            while r.seq is None and time.monotonic() < end:
+                r = d.cycle(step)
+            f = d.wait_frame(T, lambda f: f.cmd_seq == r.seq)
+            assert not f.sensor.motors_stopped and d.last_status.reason == "command"
+        finally:
+            d.close()
+
+
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_bridge_passes_the_conformance_kit(mode):
+    with serving(mode=mode) as (bridge, endpoint):
+        checks = run_conformance(endpoint)
+        s = summary(checks)
+        assert s["passed"], [c.as_dict() for c in checks if c.passed is False]
+        assert s["n_pass"] >= 18
+        assert bridge.drops.total >= 19
+
+
+def test_curve_lets_through_only_an_allowed_key(tmp_path):
+    generate_keys(tmp_path)
+    server, client = load_server_keys(tmp_path), load_client_keys(tmp_path)
+    with serving(curve=server) as (bridge, endpoint):
+        d, _ = connected_driver(endpoint, curve=client)
+        try:
+            assert d.wait_frame(T) is not None
+            hellos, drops, own = bridge.counts["hello"], bridge.drops.total, d.counts["hello"]
+            ctx = zmq.Context()
+            strangers = []
+            stranger_pub, stranger_sec = zmq.curve_keypair()
+            other_pub, _ = zmq.curve_keypair()
+            for kind in ("plain", "unknown key", "wrong server key"):
+                s = ctx.socket(zmq.DEALER)
+                configure(s)
+                if kind == "unknown key":
+                    s.curve_publickey, s.curve_secretkey = stranger_pub, stranger_sec
+                    s.curve_serverkey = server.public
+                elif kind == "wrong server key":
+                    s.curve_publickey, s.curve_secretkey = client.public, client.secret
+                    s.curve_serverkey = other_pub
+                s.connect(endpoint)
+                strangers.append((kind, s))
+            hello = P.encode(P.Hello(name="intruder"))
+            cmd = P.encode(P.Command(10**6, DriveCommand(4.0, 0.0)))
+            end = time.monotonic() + 0.8
+            got = {kind: 0 for kind, _ in strangers}
+            while time.monotonic() < end:
+                for kind, s in strangers:
+                    for data in (hello, cmd, b"garbage"):
+                        with contextlib.suppress(zmq.Again):
+                            s.send(data, zmq.NOBLOCK)
+                    while s.poll(0):
+                        s.recv_multipart()
+                        got[kind] += 1
+                d.poll(0.02)
+            for _, s in strangers:
+                s.close(0)
+            ctx.term()
+            assert got == {"plain": 0, "unknown key": 0, "wrong server key": 0}
+            # nothing of theirs reached the bridge: no hello, no drop, no command
+            # (the real driver may say hello again if this busy loop made it late)
+            assert bridge.counts["hello"] - hellos <= d.counts["hello"] - own
+            assert bridge.drops.total == drops and bridge.peer_name == "tribots"
+            assert 10**6 not in {d.last_frame.cmd_seq}
+            assert d.wait_frame(T) is not None and not d.stale  # the real controller goes on
+        finally:
+            d.close()
+
+
+def test_ipc_transport_in_lockstep():
+    with tempfile.TemporaryDirectory(prefix="tbl") as tmp:
+        with serving(mode="lockstep", endpoint=f"ipc://{tmp}/link.sock") as (_, endpoint):
+            d, f = connected_driver(endpoint)
+            try:
+                f = drive(d, ChaseBall(), f, 20)
+                assert f.cmd_seq == d._cmd_seq and f.sensor.seq == 20
+            finally:
+                d.close()
+
+
+# ------------------------------------------------------------------ record, replay, lockstep
+
+
+def _run_episode(d: Driver, step, reset: P.Reset | None = None, case=None) -> list[P.Frame]:
+    """Reset a simulator to ``case`` and run ``step`` over the link until the episode ends."""
+    rseq = d.reset(case=case)
+    f = d.wait_frame(T, lambda f: f.episode.reset_seq == rseq)
+    frames = [f]
+    end = time.monotonic() + 30
+    while f.episode.outcome == "running" and time.monotonic() < end:
+        seq = d.send(step(f.sensor), f.sensor.seq)
+        f = d.wait_frame(T, lambda f, s=seq: f.cmd_seq == s)
+        frames.append(f)
+    return frames
+
+
+def test_record_over_the_link_and_replay(tmp_path):
+    from sim.presets import get_preset
+    from sim.server import SimBackend
+
+    path = tmp_path / "run.log"
+    rec = Recorder(path, {"controller": "drivers.steps:ChaseBall"})
+    with serving(SimBackend(get_preset("lattice")), mode="lockstep") as (_, endpoint):
+        d, _ = connected_driver(endpoint, recorder=rec)
+        try:
+            frames = _run_episode(d, ChaseBall(), case=P.CaseRef(2006, 10, 4))
+        finally:
+            d.close()
+    log = read_log(path)
+    kinds = [r["k"] for r in log.records]
+    assert kinds.count("cmd") == len(frames) - 1 and "welcome" in kinds and "reset" in kinds
+    rep = replay(str(path), ChaseBall())
+    # the first frame, answered by the reset rather than a command, is not compared
+    assert rep.frames == len(frames) + 1 and rep.compared == len(frames) - 1
+    assert rep.differences == []
+    rep = replay(str(path), Hold())
+    assert len(rep.differences) == rep.compared > 0
+
+
+def test_lockstep_link_gives_exactly_the_in_process_episode():
+    """Over the link, with the delay preset, the same controller gets the same episode."""
+    from sim.batch import Episode
+    from sim.cases import make_cases
+    from sim.presets import get_preset
+    from sim.sensors import SensorModel
+    from sim.server import SimBackend
+
+    preset = get_preset("delay")
+    with serving(SimBackend(preset), mode="lockstep") as (_, endpoint):
+        d, _ = connected_driver(endpoint, truth=True)
+        try:
+            frames = _run_episode(d, ChaseBall(), case=P.CaseRef(2006, 20, 3))
+        finally:
+            d.close()
+    ep = Episode(preset, make_cases(preset, 20, 2006)[3])
+    sensors, step, local = SensorModel(), ChaseBall(), []
+    while True:
+        seen = max(0, ep.cycle - preset.observation_delay_cycles) * 0.04
+        local.append((sensors.frame(ep.observe(), seen), ep.state))
+        if ep.done:
+            break
+        c = step(local[-1][0])
+        ep.step(*clip_norm(c.ax, c.ay, 4.0))
+    assert len(frames) == len(local)
+    for f, (sf, state) in zip(frames, local, strict=True):
+        assert f.sensor.robot_pose == sf.robot_pose and f.sensor.ball == sf.ball
+        assert f.sensor.t == sf.t
+        assert np.array_equal(np.array(f.truth.robot), state[[0, 1, 4, 2, 3, 5]])
+    assert frames[-1].episode.outcome == ep.outcome and frames[-1].episode.time == ep.time

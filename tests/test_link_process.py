@@ -1,0 +1,182 @@
+"""The link between processes: ``tribots sim serve`` against the conformance kit (also from the
+command line), CurveZMQ through the command line, a killed and restarted peer on either side,
+recording in a controller process that is killed mid-write, and ``tribots replay``.
+
+Every child process is stopped in teardown; every wait is bounded.
+"""
+
+import contextlib
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from drivers.backends import DummyBackend
+from drivers.bridge import Bridge
+from drivers.conformance import run_conformance, summary
+from drivers.driver import Driver
+from drivers.process import Peer, bridge_argv, sim_serve_argv
+from drivers.record import read_log
+from drivers.security import load_client_keys
+from tribots.cli import main
+
+T = 5.0
+SERVE_T = 60.0  # a simulator process loads numba first: give it time on a loaded machine
+
+
+@contextlib.contextmanager
+def peer(argv):
+    p = Peer(argv, ready_timeout=SERVE_T)
+    try:
+        yield p
+    finally:
+        p.stop()
+
+
+@contextlib.contextmanager
+def bridge_thread(mode="realtime"):
+    b = Bridge(DummyBackend(), "tcp://127.0.0.1:*", mode=mode)
+    endpoint = b.open()
+    stop = threading.Event()
+    th = threading.Thread(target=b.run, kwargs={"stop": stop, "max_seconds": 60}, daemon=True)
+    th.start()
+    try:
+        yield b, endpoint
+    finally:
+        stop.set()
+        th.join(T)
+        b.close()
+
+
+@contextlib.contextmanager
+def controller_process(endpoint, *extra):
+    argv = [sys.executable, "-m", "drivers.driver", endpoint, "--seconds", "30", *extra]
+    p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        yield p
+    finally:
+        if p.poll() is None:
+            p.kill()
+        p.wait(10)
+        p.stderr.close()
+
+
+def wait_until(cond, timeout=T, step=0.005):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(step)
+    return cond()
+
+
+def test_sim_serve_passes_conformance_from_the_command_line():
+    with peer(sim_serve_argv("tcp://127.0.0.1:*", mode="realtime", extra=["--noisy"])) as p:
+        r = subprocess.run(
+            [sys.executable, "-m", "tribots.cli", "conformance", p.endpoint, "--json"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert r.returncode == 0, r.stdout + r.stderr
+    data = json.loads(r.stdout)
+    assert data["passed"] and data["n_fail"] == 0 and data["n_pass"] >= 18
+    names = {c["name"] for c in data["checks"]}
+    assert {"handshake", "watchdog", "bad_input_counted", "frame_rate", "reset"} <= names
+
+
+def test_sim_serve_lockstep_with_curve_passes_and_refuses_a_peer_without_keys(tmp_path):
+    keys = tmp_path / "keys"
+    assert main(["keys", "generate", str(keys)]) == 0
+    argv = sim_serve_argv("tcp://127.0.0.1:*", mode="lockstep", extra=["--curve", str(keys)])
+    with peer(argv) as p:
+        s = summary(run_conformance(p.endpoint, load_client_keys(keys)))
+        assert s["passed"], s["failed"]
+        assert {c["name"] for c in s["checks"]} >= {"lockstep", "watchdog", "takeover"}
+        plain = Driver(p.endpoint).open()  # no keys: nothing gets through either way
+        try:
+            assert plain.wait_frame(1.0) is None and not plain.connected
+            assert plain.counts["welcome"] == 0 and plain.drops.total == 0
+        finally:
+            plain.close()
+
+
+def test_killed_and_restarted_robot_side():
+    with peer(bridge_argv("tcp://127.0.0.1:*")) as p:
+        endpoint = p.endpoint
+        d = Driver(endpoint).open()
+        try:
+            assert d.wait_frame(T) is not None
+            p.kill()  # SIGKILL: no bye, no close
+            t_kill = time.monotonic()
+            assert wait_until(lambda: d.poll(0.002) is None and d.stale)
+            assert time.monotonic() - t_kill < 0.1 + 0.2
+            assert d.cycle(lambda f: None).stale  # behaviours stop; no crash
+            with peer(bridge_argv(endpoint)):
+                f = d.wait_frame(T)
+                assert f is not None and not d.stale and f.sensor.seq < 5
+                assert d.counts["welcome"] >= 2
+        finally:
+            d.close()
+
+
+def test_killed_and_restarted_controller_side():
+    with bridge_thread() as (bridge, endpoint):
+        with controller_process(endpoint) as c:
+            assert wait_until(lambda: bridge.counts["cmd"] > 5 and not bridge.watchdog.stopped)
+            trips = bridge.watchdog.trips
+            c.kill()
+            assert wait_until(lambda: bridge.watchdog.trips > trips, timeout=2.0)
+        wd = bridge.watchdog
+        assert 0.1 <= wd.tripped_at - wd.last_feed < 0.1 + 0.05
+        assert bridge.backend.stops >= 1 and wd.stopped
+        cmds = bridge.counts["cmd"]
+        with controller_process(endpoint):  # a new controller: new identity, says hello
+            assert wait_until(lambda: bridge.counts["cmd"] > cmds + 5 and not wd.stopped)
+            assert bridge.counts["hello"] >= 2
+        assert wait_until(lambda: wd.stopped, timeout=2.0)
+
+
+def test_recording_survives_a_killed_controller_and_replays(tmp_path, capsys):
+    log = tmp_path / "run.log"
+    with bridge_thread() as (bridge, endpoint):
+        with controller_process(endpoint, "--record", str(log)):
+            assert wait_until(lambda: bridge.counts["cmd"] > 10)
+        # killed while recording (the with block kills it)
+    rec = read_log(log)
+    assert rec.header["meta"]["controller"] == "drivers.steps:ChaseBall"
+    assert sum(r["k"] == "cmd" for r in rec.records) > 10
+    assert main(["replay", str(log), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["differ"] == 0 and out["compared"] > 5
+    assert main(["replay", str(log), "--controller", "drivers.steps:Hold"]) == 1
+    text = capsys.readouterr().out
+    assert "differ" in text and "recorded a = (" in text
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["sim", "serve", "--endpoint", "tcp://0.0.0.0:5599"], "not a loopback address"),
+        (["sim", "serve", "--endpoint", "tcp://*:5599"], "--allow-remote"),
+        (["sim", "serve", "--preset", "nowhere"], "unknown preset"),
+        (["sim", "serve", "--endpoint", "tcp://127.0.0.1:*", "--curve", "/nonexistent"], "key"),
+        (["conformance", "127.0.0.1:5555"], "must be tcp://"),
+        (["replay", "/nonexistent.log"], "No such file"),
+        (["replay", "/nonexistent.log", "--tol", "-1"], "--tol"),
+    ],
+)
+def test_usage_errors(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_keys_refuse_to_overwrite(tmp_path, capsys):
+    assert main(["keys", "generate", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["server_public"].endswith("server.key")
+    assert main(["keys", "generate", str(tmp_path)]) == 2
+    assert "--force" in capsys.readouterr().err
