@@ -1,7 +1,7 @@
 """The learned intercept as a behaviour: a Q-learned policy file, played as it was trained.
 
 * State: :func:`tribots.mdp.mdp_state`, the very function training calls (through
-  ``tribots.qlearn.row_mdp_state``), on the ball-minus-robot position, the robot velocity and
+  ``tribots.mdp.row_mdp_state``), on the ball-minus-robot position, the robot velocity and
   the ball's direction and speed of the ``WorldState``. With a mirrored map the state is folded
   into y >= 0 and the action mirrored back, as in training.
 * Action: the greedy one of the map, an acceleration of 4 m/s^2 in one of 8 directions of the
@@ -42,9 +42,8 @@ from tribots.mdp import (
     mdp_state,
     mirror_action,
 )
-from tribots.model import ACTION_CYCLES
+from tribots.model import ACTION_CYCLES, predict_rows
 from tribots.policyfile import PolicyFile, PolicyFileError, load_policy_file
-from tribots.qlearn import predict_rows
 from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
 from tribots.types import DriveCommand, WorldState
 

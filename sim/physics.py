@@ -12,15 +12,13 @@ from numba import njit
 
 from tribots.model import (
     A_MAX,
-    BALL_DECEL,
     BALL_RADIUS,
     CYCLE_STEPS,
     FACE_HALF_WIDTH,
     FACE_X,
     INTERCEPT_MAX_REL_SPEED,
-    PHYSICS_DT,
     ROBOT_RADIUS,
-    orientation_step,
+    motion_step,
 )
 from tribots.state import (
     BSPEED,
@@ -31,7 +29,6 @@ from tribots.state import (
     CONTACT,
     HEADING,
     INTERCEPT,
-    OMEGA,
     RUNNING,
     RVX,
     RVY,
@@ -83,28 +80,10 @@ def physics_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> int:
     ``(ax, ay)`` is the commanded acceleration in the world frame, already within ``A_MAX``.
     Returns ``INTERCEPT`` or ``CONTACT`` on the first touch, else ``RUNNING``.
     """
-    dt = PHYSICS_DT
-    # (1) robot velocity, then position
-    vx = s[RVX] + ax * dt
-    vy = s[RVY] + ay * dt
-    v = math.sqrt(vx * vx + vy * vy)
-    if v > v_max:
-        vx *= v_max / v
-        vy *= v_max / v
-    s[RVX] = vx
-    s[RVY] = vy
-    s[RX] += vx * dt
-    s[RY] += vy * dt
-    # (2) heading, aimed at the ball before it moves
-    bearing = math.atan2(s[BY] - s[RY], s[BX] - s[RX])
-    s[HEADING], s[OMEGA] = orientation_step(s[HEADING], s[OMEGA], bearing, dt)
-    # (3) ball: constant deceleration until it stops
-    sp = s[BSPEED]
-    sp_new = max(0.0, sp - BALL_DECEL * dt)
-    d = 0.5 * (sp + sp_new) * dt
-    s[BX] += s[BUX] * d
-    s[BY] += s[BUY] * d
-    s[BSPEED] = sp_new
+    motion_step(s, ax, ay, v_max)  # (1) robot, (2) heading, (3) ball
+    vx = s[RVX]
+    vy = s[RVY]
+    sp_new = s[BSPEED]
     # (4) contact, in the robot frame; no body point is farther than ROBOT_RADIUS from the
     # centre, so a ball centre beyond ROBOT_RADIUS + BALL_RADIUS cannot touch (skip the trig)
     dx = s[BX] - s[RX]

@@ -11,10 +11,10 @@ from behaviours.base import describe_path, package_data, resolve_path
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
 from sim import get_preset, make_cases
 from sim.truth import world_state_from_row
-from tribots.mdp import STATE_DIM, action_acceleration
+from tribots.learned import greedy_actions
+from tribots.mdp import STATE_DIM, action_acceleration, row_mdp_state
 from tribots.model import ACTION_CYCLES
 from tribots.policyfile import PolicyFileError, load_policy_file
-from tribots.qlearn import greedy_actions, row_mdp_state
 from tribots.state import BUX, BUY, BX, BY, RVX, RVY, RX, RY
 from tribots.train import working_area
 from tribots.types import DriveCommand

@@ -7,8 +7,7 @@ from sim import BatchSim, get_preset, make_cases
 from tribots.approx import FunctionMap
 from tribots.learned import LearnedPolicy
 from tribots.mdp import N_ACTIONS
-from tribots.model import ACTION_CYCLES
-from tribots.qlearn import predict_rows
+from tribots.model import ACTION_CYCLES, predict_rows
 from tribots.train import paper_map, train
 
 

@@ -11,22 +11,21 @@ import math
 import numpy as np
 import pytest
 
+import tribots.learned
 import tribots.mdp
 import tribots.qlearn
 from sim import get_preset, score_policy
 from sim.batch import BatchSim
 from sim.cases import make_cases
-from tribots.learned import LearnedPolicy
-from tribots.mdp import mdp_state
+from tribots.learned import LearnedPolicy, greedy_actions
+from tribots.mdp import mdp_state, row_mdp_state
 from tribots.qlearn import (
     N_STATS,
     ST_CONTACTS,
     ST_EXITS,
     ST_INTERCEPTS,
     ST_TRAJECTORIES,
-    greedy_actions,
     q_learn,
-    row_mdp_state,
     seed_kernel_rng,
     state_row_from_mdp,
 )
@@ -276,7 +275,9 @@ def test_transition_start_rows_have_the_node_as_mdp_state():
 
 
 def test_training_and_acting_share_the_mdp_state():
-    assert tribots.qlearn.mdp_state is tribots.mdp.mdp_state
+    # training and acting call the one MDP state function of a row
+    assert tribots.qlearn.row_mdp_state is tribots.mdp.row_mdp_state
+    assert tribots.learned.row_mdp_state is tribots.mdp.row_mdp_state
     rng = np.random.default_rng(3)
     for r in random_rows(rng, 200):
         got = np.empty(5)

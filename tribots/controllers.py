@@ -21,6 +21,8 @@ from tribots.model import (
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
     ROBOT_RADIUS,
+    ball_roll_step,
+    robot_velocity_step,
 )
 from tribots.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
@@ -258,19 +260,12 @@ def catch_kernel(
             ax = past[i, j, 0]
             ay = past[i, j, 1]
             for _ in range(CYCLE_STEPS):
-                vx += ax * PHYSICS_DT
-                vy += ay * PHYSICS_DT
-                v = math.sqrt(vx * vx + vy * vy)
-                if v > v_max:
-                    vx *= v_max / v
-                    vy *= v_max / v
+                vx, vy = robot_velocity_step(vx, vy, ax, ay, v_max)
                 px += vx * PHYSICS_DT
                 py += vy * PHYSICS_DT
-                s2 = max(0.0, s - BALL_DECEL * PHYSICS_DT)
-                d = 0.5 * (s + s2) * PHYSICS_DT
+                s, d = ball_roll_step(s)
                 bx += ux * d
                 by += uy * d
-                s = s2
         rx = bx - px
         ry = by - py
         dist = math.sqrt(rx * rx + ry * ry)

@@ -1,11 +1,25 @@
 """A learned intercept policy: a Q-function map played greedily, each action held 0.24 s."""
 
-import numpy as np
+from typing import TYPE_CHECKING
 
-from sim.presets import Preset
-from tribots.approx import FunctionMap
-from tribots.model import ACTION_CYCLES
-from tribots.qlearn import greedy_actions, predict_rows
+import numpy as np
+from numba import njit
+
+from tribots.approx import FunctionMap, features, q_values
+from tribots.mdp import (
+    N_ACTIONS,
+    STATE_DIM,
+    action_acceleration,
+    canonical_state,
+    greedy_action,
+    mirror_action,
+    row_mdp_state,
+)
+from tribots.model import ACTION_CYCLES, predict_rows
+from tribots.state import BUX, BUY
+
+if TYPE_CHECKING:
+    from sim.presets import Preset
 
 
 class LearnedPolicy:
@@ -30,7 +44,7 @@ class LearnedPolicy:
         self._issued = np.zeros((0, 0, 2))
         self._pred = np.zeros((0, 0))
 
-    def reset(self, preset: Preset, n: int) -> None:
+    def reset(self, preset: "Preset", n: int) -> None:
         self._out = np.zeros((n, 2))
         self._v_max = preset.v_max
         self._command_delay = preset.command_delay_cycles
@@ -66,3 +80,36 @@ class LearnedPolicy:
             self._issued[:, :-1] = self._issued[:, 1:]
             self._issued[:, -1] = self._out
         return self._out
+
+
+@njit(cache=True)
+def greedy_actions(
+    kind: int,
+    knots: np.ndarray,
+    counts: np.ndarray,
+    strides: np.ndarray,
+    W: np.ndarray,
+    mirror: int,
+    obs: np.ndarray,
+    active: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """World-frame accelerations of the greedy action for every active observation row."""
+    m = STATE_DIM + 1
+    idx = np.empty(m, dtype=np.int64)
+    w = np.empty(m, dtype=np.float64)
+    x = np.empty(STATE_DIM)
+    q = np.empty(N_ACTIONS)
+    for i in range(obs.shape[0]):
+        if not active[i]:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+            continue
+        row_mdp_state(obs[i], x)
+        mirrored = canonical_state(x) if mirror == 1 else False
+        k = features(kind, x, knots, counts, strides, idx, w)
+        q_values(W, idx, w, k, q)
+        a = greedy_action(q)
+        if mirrored:
+            a = mirror_action(a)
+        out[i, 0], out[i, 1] = action_acceleration(a, obs[i, BUX], obs[i, BUY])

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from tribots.model import A_MAX
+from tribots.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
 STATE_DIM = 5
 """(ball x, ball y, robot vx, robot vy, ball speed) in the ball frame."""
@@ -76,3 +77,28 @@ def action_acceleration(k: int, ux: float, uy: float) -> tuple[float, float]:
     c = math.cos(th)
     s = math.sin(th)
     return A_MAX * (c * ux - s * uy), A_MAX * (c * uy + s * ux)
+
+
+@njit(cache=True)
+def row_mdp_state(row: np.ndarray, out: np.ndarray) -> None:
+    """The MDP state of a simulator state row."""
+    mdp_state(
+        row[BX] - row[RX],
+        row[BY] - row[RY],
+        row[RVX],
+        row[RVY],
+        row[BUX],
+        row[BUY],
+        row[BSPEED],
+        out,
+    )
+
+
+@njit(cache=True)
+def greedy_action(q: np.ndarray) -> int:
+    """The action of largest value (the first of equals, so ties break the same way)."""
+    best = 0
+    for a in range(1, q.shape[0]):
+        if q[a] > q[best]:
+            best = a
+    return best

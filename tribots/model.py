@@ -8,7 +8,10 @@ behaviours must run the very same controller on the real robot.
 
 import math
 
+import numpy as np
 from numba import njit
+
+from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 
 # Time.
 PHYSICS_DT = 0.01
@@ -82,3 +85,71 @@ def orientation_step(
     omega = omega + dw
     heading = wrap_angle(heading + omega * dt)
     return heading, omega
+
+
+@njit(cache=True)
+def robot_velocity_step(
+    vx: float, vy: float, ax: float, ay: float, v_max: float
+) -> tuple[float, float]:
+    """The robot's velocity after one physics step: ``v += a*dt``, then scaled to ``v_max``."""
+    vx = vx + ax * PHYSICS_DT
+    vy = vy + ay * PHYSICS_DT
+    v = math.sqrt(vx * vx + vy * vy)
+    if v > v_max:
+        vx *= v_max / v
+        vy *= v_max / v
+    return vx, vy
+
+
+@njit(cache=True)
+def ball_roll_step(speed: float) -> tuple[float, float]:
+    """The ball's speed after one physics step and the distance it rolled in it.
+
+    Constant deceleration until it stops; the distance is the trapezoid of the two speeds.
+    """
+    new = max(0.0, speed - BALL_DECEL * PHYSICS_DT)
+    return new, 0.5 * (speed + new) * PHYSICS_DT
+
+
+@njit(cache=True)
+def motion_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> None:
+    """Advance a state row (layout of :mod:`tribots.state`) by one physics step, in place.
+
+    The spec's order: robot velocity and position, heading (aimed at the ball before it
+    moves), ball. Everything but the contact check, which the simulator adds; a controller
+    predicting its own latency with the model calls this directly.
+    """
+    vx, vy = robot_velocity_step(s[RVX], s[RVY], ax, ay, v_max)
+    s[RVX] = vx
+    s[RVY] = vy
+    s[RX] += vx * PHYSICS_DT
+    s[RY] += vy * PHYSICS_DT
+    bearing = math.atan2(s[BY] - s[RY], s[BX] - s[RX])
+    s[HEADING], s[OMEGA] = orientation_step(s[HEADING], s[OMEGA], bearing, PHYSICS_DT)
+    sp, d = ball_roll_step(s[BSPEED])
+    s[BX] += s[BUX] * d
+    s[BY] += s[BUY] * d
+    s[BSPEED] = sp
+
+
+@njit(cache=True)
+def predict_rows(
+    obs: np.ndarray,
+    active: np.ndarray,
+    issued: np.ndarray,
+    first: int,
+    v_max: float,
+    out: np.ndarray,
+) -> None:
+    """Predict each active row of ``obs`` through the commands ``issued[i, first:]``.
+
+    Each command acts for one control cycle, oldest first; rows of ended episodes are copied.
+    This is the latency compensation of a controller that knows its own recent commands.
+    """
+    for i in range(obs.shape[0]):
+        out[i, :] = obs[i]
+        if not active[i]:
+            continue
+        for j in range(first, issued.shape[1]):
+            for _ in range(CYCLE_STEPS):
+                motion_step(out[i], issued[i, j, 0], issued[i, j, 1], v_max)

@@ -31,10 +31,11 @@ from tribots.mdp import (
     STEP_REWARD,
     action_acceleration,
     canonical_state,
-    mdp_state,
+    greedy_action,
     mirror_action,
+    row_mdp_state,
 )
-from tribots.model import CYCLE_STEPS
+from tribots.model import motion_step
 from tribots.state import (
     BSPEED,
     BUX,
@@ -146,21 +147,6 @@ def state_row_from_mdp(x: np.ndarray, row: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def row_mdp_state(row: np.ndarray, out: np.ndarray) -> None:
-    """The MDP state of a simulator state row."""
-    mdp_state(
-        row[BX] - row[RX],
-        row[BY] - row[RY],
-        row[RVX],
-        row[RVY],
-        row[BUX],
-        row[BUY],
-        row[BSPEED],
-        out,
-    )
-
-
-@njit(cache=True)
 def run_action(
     row: np.ndarray,
     obs: np.ndarray,
@@ -208,17 +194,8 @@ def predicted_mdp_state(
     """
     pred[:] = obs
     for _ in range(n_steps):
-        physics_step(pred, acc_x, acc_y, v_max)
+        motion_step(pred, acc_x, acc_y, v_max)
     row_mdp_state(pred, x)
-
-
-@njit(cache=True)
-def _greedy(q: np.ndarray) -> int:
-    best = 0
-    for a in range(1, q.shape[0]):
-        if q[a] > q[best]:
-            best = a
-    return best
 
 
 @njit(cache=True)
@@ -307,7 +284,7 @@ def q_learn(
                 a_c = np.random.randint(0, N_ACTIONS)
             else:
                 q_values(W, idx, w, k, q)
-                a_c = _greedy(q)
+                a_c = greedy_action(q)
             pax = carry[0]
             pay = carry[1]
         a = mirror_action(a_c) if mirrored else a_c
@@ -335,7 +312,7 @@ def q_learn(
                     next_mirrored = canonical_state(x)
                 k2 = features(kind, x, knots, counts, strides, idx2, w2)
                 q_values(W, idx2, w2, k2, q)
-                target = STEP_REWARD + GAMMA * q[_greedy(q)]
+                target = STEP_REWARD + GAMMA * q[greedy_action(q)]
                 done = False
         before = kaczmarz_update(W, idx, w, k, a_c, target, alpha)
         stats[ST_ABS_TD] += abs(target - before)
@@ -351,59 +328,3 @@ def q_learn(
                 carry[3] = 0.0
             else:
                 have_next = True
-
-
-@njit(cache=True)
-def predict_rows(
-    obs: np.ndarray,
-    active: np.ndarray,
-    issued: np.ndarray,
-    first: int,
-    v_max: float,
-    out: np.ndarray,
-) -> None:
-    """Predict each active row of ``obs`` through the commands ``issued[i, first:]``.
-
-    Each command acts for one control cycle, oldest first; rows of ended episodes are copied.
-    This is the latency compensation of a controller that knows its own recent commands.
-    """
-    for i in range(obs.shape[0]):
-        out[i, :] = obs[i]
-        if not active[i]:
-            continue
-        for j in range(first, issued.shape[1]):
-            for _ in range(CYCLE_STEPS):
-                physics_step(out[i], issued[i, j, 0], issued[i, j, 1], v_max)
-
-
-@njit(cache=True)
-def greedy_actions(
-    kind: int,
-    knots: np.ndarray,
-    counts: np.ndarray,
-    strides: np.ndarray,
-    W: np.ndarray,
-    mirror: int,
-    obs: np.ndarray,
-    active: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """World-frame accelerations of the greedy action for every active observation row."""
-    m = STATE_DIM + 1
-    idx = np.empty(m, dtype=np.int64)
-    w = np.empty(m, dtype=np.float64)
-    x = np.empty(STATE_DIM)
-    q = np.empty(N_ACTIONS)
-    for i in range(obs.shape[0]):
-        if not active[i]:
-            out[i, 0] = 0.0
-            out[i, 1] = 0.0
-            continue
-        row_mdp_state(obs[i], x)
-        mirrored = canonical_state(x) if mirror == 1 else False
-        k = features(kind, x, knots, counts, strides, idx, w)
-        q_values(W, idx, w, k, q)
-        a = _greedy(q)
-        if mirrored:
-            a = mirror_action(a)
-        out[i, 0], out[i, 1] = action_acceleration(a, obs[i, BUX], obs[i, BUY])
