@@ -18,7 +18,7 @@ from tribots.model import (
     FACE_X,
     INTERCEPT_MAX_REL_SPEED,
     ROBOT_RADIUS,
-    motion_step,
+    motion,
 )
 from tribots.state import (
     BSPEED,
@@ -29,6 +29,7 @@ from tribots.state import (
     CONTACT,
     HEADING,
     INTERCEPT,
+    OMEGA,
     RUNNING,
     RVX,
     RVY,
@@ -80,10 +81,32 @@ def physics_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> int:
     ``(ax, ay)`` is the commanded acceleration in the world frame, already within ``A_MAX``.
     Returns ``INTERCEPT`` or ``CONTACT`` on the first touch, else ``RUNNING``.
     """
-    motion_step(s, ax, ay, v_max)  # (1) robot, (2) heading, (3) ball
-    vx = s[RVX]
-    vy = s[RVY]
-    sp_new = s[BSPEED]
+    # (1) robot, (2) heading, (3) ball
+    rx, ry, vx, vy, h, w, bx, by, sp_new = motion(
+        s[RX],
+        s[RY],
+        s[RVX],
+        s[RVY],
+        s[HEADING],
+        s[OMEGA],
+        s[BX],
+        s[BY],
+        s[BUX],
+        s[BUY],
+        s[BSPEED],
+        ax,
+        ay,
+        v_max,
+    )
+    s[RX] = rx
+    s[RY] = ry
+    s[RVX] = vx
+    s[RVY] = vy
+    s[HEADING] = h
+    s[OMEGA] = w
+    s[BX] = bx
+    s[BY] = by
+    s[BSPEED] = sp_new
     # (4) contact, in the robot frame; no body point is farther than ROBOT_RADIUS from the
     # centre, so a ball centre beyond ROBOT_RADIUS + BALL_RADIUS cannot touch (skip the trig)
     dx = s[BX] - s[RX]

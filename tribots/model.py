@@ -112,24 +112,56 @@ def ball_roll_step(speed: float) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def motion_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> None:
-    """Advance a state row (layout of :mod:`tribots.state`) by one physics step, in place.
+def motion(
+    rx: float,
+    ry: float,
+    vx: float,
+    vy: float,
+    heading: float,
+    omega: float,
+    bx: float,
+    by: float,
+    ux: float,
+    uy: float,
+    speed: float,
+    ax: float,
+    ay: float,
+    v_max: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """One physics step of robot and ball, everything but the contact check.
 
     The spec's order: robot velocity and position, heading (aimed at the ball before it
-    moves), ball. Everything but the contact check, which the simulator adds; a controller
-    predicting its own latency with the model calls this directly.
+    moves), ball. Returns (rx, ry, vx, vy, heading, omega, bx, by, speed). Scalars in and out,
+    so that the simulator's hot loop passes no arrays (numba reference-counts those per call).
     """
-    vx, vy = robot_velocity_step(s[RVX], s[RVY], ax, ay, v_max)
-    s[RVX] = vx
-    s[RVY] = vy
-    s[RX] += vx * PHYSICS_DT
-    s[RY] += vy * PHYSICS_DT
-    bearing = math.atan2(s[BY] - s[RY], s[BX] - s[RX])
-    s[HEADING], s[OMEGA] = orientation_step(s[HEADING], s[OMEGA], bearing, PHYSICS_DT)
-    sp, d = ball_roll_step(s[BSPEED])
-    s[BX] += s[BUX] * d
-    s[BY] += s[BUY] * d
-    s[BSPEED] = sp
+    vx, vy = robot_velocity_step(vx, vy, ax, ay, v_max)
+    rx += vx * PHYSICS_DT
+    ry += vy * PHYSICS_DT
+    heading, omega = orientation_step(heading, omega, math.atan2(by - ry, bx - rx), PHYSICS_DT)
+    speed, d = ball_roll_step(speed)
+    return rx, ry, vx, vy, heading, omega, bx + ux * d, by + uy * d, speed
+
+
+@njit(cache=True)
+def motion_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> None:
+    """:func:`motion` on a state row (layout of :mod:`tribots.state`), in place: what a
+    controller predicting its own latency with the model runs."""
+    (s[RX], s[RY], s[RVX], s[RVY], s[HEADING], s[OMEGA], s[BX], s[BY], s[BSPEED]) = motion(
+        s[RX],
+        s[RY],
+        s[RVX],
+        s[RVY],
+        s[HEADING],
+        s[OMEGA],
+        s[BX],
+        s[BY],
+        s[BUX],
+        s[BUY],
+        s[BSPEED],
+        ax,
+        ay,
+        v_max,
+    )
 
 
 @njit(cache=True)
