@@ -88,12 +88,12 @@ def orientation_step(
 
 
 @njit(cache=True)
-def robot_velocity_step(
-    vx: float, vy: float, ax: float, ay: float, v_max: float
+def robot_velocity_step_dt(
+    vx: float, vy: float, ax: float, ay: float, v_max: float, dt: float
 ) -> tuple[float, float]:
-    """The robot's velocity after one physics step: ``v += a*dt``, then scaled to ``v_max``."""
-    vx = vx + ax * PHYSICS_DT
-    vy = vy + ay * PHYSICS_DT
+    """The robot's velocity after a step of ``dt``: ``v += a*dt``, then scaled to ``v_max``."""
+    vx = vx + ax * dt
+    vy = vy + ay * dt
     v = math.sqrt(vx * vx + vy * vy)
     if v > v_max:
         vx *= v_max / v
@@ -102,13 +102,57 @@ def robot_velocity_step(
 
 
 @njit(cache=True)
-def ball_roll_step(speed: float) -> tuple[float, float]:
-    """The ball's speed after one physics step and the distance it rolled in it.
+def robot_velocity_step(
+    vx: float, vy: float, ax: float, ay: float, v_max: float
+) -> tuple[float, float]:
+    """The robot's velocity after one physics step: ``v += a*dt``, then scaled to ``v_max``."""
+    return robot_velocity_step_dt(vx, vy, ax, ay, v_max, PHYSICS_DT)
+
+
+@njit(cache=True)
+def ball_roll_step_dt(speed: float, decel: float, dt: float) -> tuple[float, float]:
+    """The ball's speed after a step of ``dt`` at deceleration ``decel``, and the distance it
+    rolled in it.
 
     Constant deceleration until it stops; the distance is the trapezoid of the two speeds.
     """
-    new = max(0.0, speed - BALL_DECEL * PHYSICS_DT)
-    return new, 0.5 * (speed + new) * PHYSICS_DT
+    new = max(0.0, speed - decel * dt)
+    return new, 0.5 * (speed + new) * dt
+
+
+@njit(cache=True)
+def ball_roll_step(speed: float) -> tuple[float, float]:
+    """The ball's speed after one physics step and the distance it rolled in it."""
+    return ball_roll_step_dt(speed, BALL_DECEL, PHYSICS_DT)
+
+
+@njit(cache=True)
+def motion_dt(
+    rx: float,
+    ry: float,
+    vx: float,
+    vy: float,
+    heading: float,
+    omega: float,
+    bx: float,
+    by: float,
+    ux: float,
+    uy: float,
+    speed: float,
+    ax: float,
+    ay: float,
+    v_max: float,
+    decel: float,
+    dt: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """:func:`motion` over a step of ``dt`` with the ball decelerating at ``decel``: what a
+    model integrating between arbitrary times (the world model) runs."""
+    vx, vy = robot_velocity_step_dt(vx, vy, ax, ay, v_max, dt)
+    rx += vx * dt
+    ry += vy * dt
+    heading, omega = orientation_step(heading, omega, math.atan2(by - ry, bx - rx), dt)
+    speed, d = ball_roll_step_dt(speed, decel, dt)
+    return rx, ry, vx, vy, heading, omega, bx + ux * d, by + uy * d, speed
 
 
 @njit(cache=True)
@@ -134,12 +178,9 @@ def motion(
     moves), ball. Returns (rx, ry, vx, vy, heading, omega, bx, by, speed). Scalars in and out,
     so that the simulator's hot loop passes no arrays (numba reference-counts those per call).
     """
-    vx, vy = robot_velocity_step(vx, vy, ax, ay, v_max)
-    rx += vx * PHYSICS_DT
-    ry += vy * PHYSICS_DT
-    heading, omega = orientation_step(heading, omega, math.atan2(by - ry, bx - rx), PHYSICS_DT)
-    speed, d = ball_roll_step(speed)
-    return rx, ry, vx, vy, heading, omega, bx + ux * d, by + uy * d, speed
+    return motion_dt(
+        rx, ry, vx, vy, heading, omega, bx, by, ux, uy, speed, ax, ay, v_max, BALL_DECEL, PHYSICS_DT
+    )
 
 
 @njit(cache=True)

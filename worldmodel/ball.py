@@ -16,6 +16,11 @@ detection starts a new one.
 filterpy 2.0.0 pitfall: ``KalmanFilter.update(z, H=...)`` with a 1-D ``z`` broadcasts the
 residual to (2, 2) and silently turns ``x`` into a (4, 2) array. Every measurement here is
 made a (2, 1) column first and the state's shape is checked after each update.
+
+``KalmanFilter.update`` also keeps a ``copy.deepcopy`` of each measurement, which costs more
+than any other line of it (and raises and catches a KeyError inside ``copy``). A detection is
+passed as a :class:`_Detection`, a fresh column nothing writes to afterwards, which declares
+itself its own deep copy; it ranks below plain arrays, so filterpy's results stay plain.
 """
 
 import math
@@ -27,6 +32,9 @@ from worldmodel.config import WorldModelConfig
 
 NONE, TENTATIVE, CONFIRMED = "none", "tentative", "confirmed"
 """Track status: no track, a track not yet reported, a reported track."""
+
+Ball = tuple[float, float, float, float]
+"""Ball position and velocity (x, y, vx, vy)."""
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 
@@ -67,11 +75,54 @@ def process_noise(dt: float, sigma_a: float) -> np.ndarray:
     )
 
 
-def _inv2(S: np.ndarray) -> np.ndarray:
-    # closed-form 2x2 inverse: np.linalg.inv costs more than the rest of the update
-    (a, b), (c, d) = S.tolist()
-    det = a * d - b * c
-    return np.array([[d / det, -b / det], [-c / det, a / det]])
+class _Detection(np.ndarray):
+    """A measurement column that is its own deep copy (see the module notes)."""
+
+    __array_priority__ = -1.0
+    """Below a plain array's 0: the residual ``z - H x`` and what follows from it are plain."""
+
+    def __deepcopy__(self, memo: dict) -> "_Detection":
+        return self
+
+
+class _Inv2:
+    """Closed-form 2x2 inverse into a buffer of its own: np.linalg.inv costs more than the
+    rest of the update, a new array per call a fair part of it. The filter keeps the result
+    only as ``SI``, until the next update overwrites both."""
+
+    def __init__(self) -> None:
+        self.out = np.zeros((2, 2))
+
+    def __call__(self, S: np.ndarray) -> np.ndarray:
+        (a, b), (c, d) = S.tolist()
+        det = a * d - b * c
+        out = self.out
+        out[0, 0] = d / det
+        out[0, 1] = -b / det
+        out[1, 0] = -c / det
+        out[1, 1] = a / det
+        return out
+
+
+_MATS: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _matrices(dt: float, sigma_a: float) -> tuple[np.ndarray, np.ndarray]:
+    # F and Q (read-only) for dt, kept for the few intervals that recur (the frame interval,
+    # the prediction horizon), and shared by every filter: a process runs one world model
+    # after another (one per episode in the benchmarks and the scenarios), and building the
+    # two costs more than the rest of a prediction. Frame times like k * 0.04 differ from
+    # 0.04 in the last bits: the caller rounds dt to the nanosecond, which is nothing in the
+    # covariance's model; rebuilding it each frame is not
+    key = (dt, sigma_a)
+    m = _MATS.get(key)
+    if m is None:
+        if len(_MATS) >= 16:
+            _MATS.clear()
+        F, Q = transition(dt), process_noise(dt, sigma_a)
+        F.flags.writeable = Q.flags.writeable = False
+        m = _MATS[key] = (F, Q)
+    return m
 
 
 class BallFilter:
@@ -82,7 +133,7 @@ class BallFilter:
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.H = _H.copy()
         kf.B = np.eye(4)
-        kf.inv = _inv2
+        kf.inv = _Inv2()
         # F, Q and R change with the frame interval and the distance: they are updated in
         # place on the filter (the object form), not passed per call, which costs more
         kf.F = transition(0.0)
@@ -141,27 +192,29 @@ class BallFilter:
         self.t = t
 
     def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        # F and Q for dt, kept for the few intervals that recur (the frame interval, the
-        # prediction horizon). Frame times like k * 0.04 differ from 0.04 in the last bits: a
-        # nanosecond off in the covariance's model is nothing, rebuilding it each frame is not
-        key = round(dt, 9)
-        m = self._mats.get(key)
+        # by the interval as it comes: a dict lookup by float costs less than the rounding
+        m = self._mats.get(dt)
         if m is None:
-            if len(self._mats) >= 8:
+            if len(self._mats) >= 16:
                 self._mats.clear()
-            m = self._mats[key] = (transition(key), process_noise(key, self.cfg.ball_accel_sigma))
+            m = self._mats[dt] = _matrices(round(dt, 9), self.cfg.ball_accel_sigma)
         return m
 
     def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """State (4,) and covariance (4, 4) predicted to ``t``, leaving the track as it is."""
-        x = self.kf.x[:, 0]
+        _, x, P = self.prediction(t)
+        return np.array(x), P
+
+    def prediction(self, t: float) -> tuple[Ball, Ball, np.ndarray]:
+        """State now, state at ``t`` (both ``(x, y, vx, vy)``) and covariance at ``t``."""
+        px, py, vx, vy = x = tuple(self.kf.x[:, 0].tolist())
         dt = t - self.t
         if self.status == NONE or not dt > 0.0:
-            return x.copy(), self.kf.P.copy()
-        px, py, vx, vy = x.tolist()
-        x_new = np.array(roll(px, py, vx, vy, dt, self.cfg.ball_decel))
+            return x, x, self.kf.P.copy()
         F, Q = self._matrices(dt)
-        return x_new, F @ self.kf.P @ F.T + Q
+        # np.dot: the same product as the @ operator, for less per call
+        P = np.dot(np.dot(F, self.kf.P), F.T) + Q
+        return x, roll(px, py, vx, vy, dt, self.cfg.ball_decel), P
 
     def update(self, z: tuple[float, float] | None, sigma: float) -> str:
         """Fold in this frame's detection ``z`` (or None) of position noise ``sigma``.
@@ -185,8 +238,9 @@ class BallFilter:
         zx, zy = float(z[0]), float(z[1])
         x, P = self.kf.x, self.kf.P
         r = sigma * sigma
-        yx, yy = zx - x[0, 0], zy - x[1, 0]
-        a, b, d = P[0, 0] + r, P[0, 1], P[1, 1] + r
+        # on Python floats (item), which are the same doubles as numpy's scalars, for less
+        yx, yy = zx - x.item(0, 0), zy - x.item(1, 0)
+        a, b, d = P.item(0, 0) + r, P.item(0, 1), P.item(1, 1) + r
         d2 = (d * yx * yx - 2.0 * b * yx * yy + a * yy * yy) / (a * d - b * b)
         self.last_d2 = d2
         if not d2 <= cfg.ball_gate:
@@ -199,7 +253,8 @@ class BallFilter:
             return self._miss(z, sigma)
         R = self.kf.R
         R[0, 0] = R[1, 1] = r
-        self.kf.update(np.array([[zx], [zy]]))
+        # H given: filterpy then takes z as the column it is, without reshaping it
+        self.kf.update(np.array([[zx], [zy]]).view(_Detection), H=self.kf.H)
         if self.kf.x.shape != (4, 1):
             raise AssertionError(f"ball state lost its column shape: {self.kf.x.shape}")
         self.hits += 1

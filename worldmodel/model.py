@@ -14,8 +14,6 @@ in ``WorldState.info``.
 
 import math
 
-import numpy as np
-
 from tribots.types import BallState, DriveCommand, RobotState, SensorFrame, WorldState
 from worldmodel.ball import CONFIRMED, BallFilter
 from worldmodel.config import WorldModelConfig
@@ -38,10 +36,9 @@ LIMIT = 1e6
 that would overflow the covariances (a squared 1e300 is infinite)."""
 
 
-def _finite(v: tuple[float, ...]) -> tuple[float, ...] | None:
-    out = tuple(map(float, v))
+def _finite(v: tuple[float, ...]) -> bool:
     # a sum is finite only if every term is; the limit keeps the squares finite as well
-    return out if math.isfinite(sum(out)) and max(map(abs, out)) < LIMIT else None
+    return math.isfinite(sum(v)) and max(map(abs, v)) < LIMIT
 
 
 class WorldModel:
@@ -73,19 +70,23 @@ class WorldModel:
                 raise ValueError("a pose needs 3 values")
             if frame.ball is not None and len(frame.ball) != 2:
                 raise ValueError("a ball needs 2 values")
-            odo = _finite(frame.odometry)
-            pose = None if frame.robot_pose is None else _finite(frame.robot_pose)
-            z = None if frame.ball is None else _finite(frame.ball)
+            # unpacked rather than tuple(map(float, ...)), which leaves the garbage collector's
+            # count one higher each time: collections would come sooner and in the update
+            ox, oy, ow = frame.odometry
+            odo = (float(ox), float(oy), float(ow))
+            pose = z = None
+            if frame.robot_pose is not None:
+                px, py, ph = frame.robot_pose
+                pose = (float(px), float(py), float(ph))
+            if frame.ball is not None:
+                bx, by = frame.ball
+                z = (float(bx), float(by))
             stopped = bool(frame.motors_stopped)
         except (AttributeError, TypeError, ValueError, OverflowError):
             c["dropped_malformed"] += 1
             return False
-        if (
-            not abs(t) < 1e3 * LIMIT
-            or odo is None
-            or (frame.robot_pose is not None and pose is None)
-            or (frame.ball is not None and z is None)
-        ):
+        # one check of all the values: any bad one drops the frame
+        if not abs(t) < 1e3 * LIMIT or not _finite(odo + (pose or ()) + (z or ())):
             c["dropped_nonfinite"] += 1
             return False
         if self.last_seq is not None and seq <= self.last_seq:
@@ -102,11 +103,12 @@ class WorldModel:
 
         # robot first: the ball's measurement noise depends on the distance from it
         bf, rf = self.ball, self.robot
+        pos = None
         if rf.ready:
-            rf.predict(t, self.commands)
-            rf.update(pose, odo)
+            pos = rf.step(t, self.commands, pose, odo)
         elif pose is not None:
             rf.start(t, pose, odo)
+            pos = rf.position()
         if pose is None:
             c["no_pose"] += 1
         self.commands.forget_before(t)
@@ -116,8 +118,8 @@ class WorldModel:
             c["ball_missed"] += 1
             bf.update(None, 0.0)
         else:
-            if rf.ready:
-                dist = math.hypot(z[0] - rf.s[0], z[1] - rf.s[1])
+            if pos is not None:
+                dist = math.hypot(z[0] - pos[0], z[1] - pos[1])
             else:
                 dist = self.cfg.ball_fallback_distance
             bf.update(z, self.cfg.ball_sigma + self.cfg.ball_sigma_per_m * dist)
@@ -146,20 +148,13 @@ class WorldModel:
         target = t_now + cfg.command_dead_time
         ball_state = ball_cov = None
         aim = None
-        if bf.confirmed:
-            xb, ball_cov = bf.predicted(target)
-            ball_state = BallState(float(xb[0]), float(xb[1]), float(xb[2]), float(xb[3]))
-            aim = self._ball_mean()
+        if bf.status == CONFIRMED:
+            # the orientation controller aims at the ball from the frame's time on
+            aim, (bx, by, bvx, bvy), ball_cov = bf.prediction(target)
+            ball_state = BallState(bx, by, bvx, bvy)
         if rf.ready:
-            s, (Px, Py, Ph) = rf.predicted(target, self.commands, aim)
+            s, robot_cov = rf.predicted_state(target, self.commands, aim)
             robot = RobotState(s[0], s[1], s[2], s[3], s[4], s[5])
-            # (x, y, heading, vx, vy); the axes are independent, so only these are non-zero
-            robot_cov = np.zeros((5, 5))
-            robot_cov[0, 0], robot_cov[3, 3] = Px[0], Px[2]
-            robot_cov[0, 3] = robot_cov[3, 0] = Px[1]
-            robot_cov[1, 1], robot_cov[4, 4] = Py[0], Py[2]
-            robot_cov[1, 4] = robot_cov[4, 1] = Py[1]
-            robot_cov[2, 2] = Ph[0]
         else:
             robot = RobotState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             robot_cov = None
@@ -186,9 +181,3 @@ class WorldModel:
             stale=stale,
             info=info,
         )
-
-    def _ball_mean(self) -> tuple[float, float, float, float] | None:
-        if self.ball.status != CONFIRMED:
-            return None
-        x = self.ball.kf.x
-        return (float(x[0, 0]), float(x[1, 0]), float(x[2, 0]), float(x[3, 0]))
