@@ -8,13 +8,19 @@ import subprocess
 import sys
 import threading
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 
 class Peer:
     """A child process that serves an endpoint; its stderr is kept (the last 200 lines)."""
 
-    def __init__(self, argv: Sequence[str], ready_timeout: float = 60.0) -> None:
+    def __init__(
+        self,
+        argv: Sequence[str],
+        ready_timeout: float = 60.0,
+        popen_kwargs: Mapping[str, Any] | None = None,
+    ) -> None:
         self.argv = list(argv)
         self.lines: deque[str] = deque(maxlen=200)
         self.proc = subprocess.Popen(
@@ -24,11 +30,16 @@ class Peer:
             stderr=subprocess.PIPE,
             text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            **dict(popen_kwargs or {}),
         )
-        self._ready: queue.Queue[str | None] = queue.Queue()
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-        self.endpoint = self._wait_ready(ready_timeout)
+        try:
+            self._ready: queue.Queue[str | None] = queue.Queue()
+            self._reader = threading.Thread(target=self._read, daemon=True)
+            self._reader.start()
+            self.endpoint = self._wait_ready(ready_timeout)
+        except BaseException:  # Ctrl-C while waiting: the peer must not outlive us
+            self.stop()
+            raise
 
     def _read(self) -> None:
         assert self.proc.stderr is not None

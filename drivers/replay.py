@@ -7,6 +7,11 @@ was stale (``frame_seq`` -1, a brake) answer no frame: they are counted, not com
 the behaviours do not run then. A frame no command answered is reported as a difference, except
 the log's last frame (the log may end between a frame and its command) and a frame followed
 by a ``reset`` or ``welcome`` before any command (the controller ended the episode instead).
+
+After a ``reset`` the controller waits for its new episode: frames still of an older one
+(sim-only ``episode.reset_seq`` not the reset's ``seq``) are neither fed to the step nor
+compared. A step with a ``reset()`` method is reset at the new episode's first frame, as the
+control loop resets its controller there.
 """
 
 import importlib
@@ -66,6 +71,8 @@ class ReplayReport:
     frames: int = 0
     compared: int = 0
     stale_commands: int = 0
+    skipped: int = 0
+    """Frames of an old episode after a reset (not fed, not compared)."""
     differences: list[Difference] = field(default_factory=list)
     torn_bytes: int = 0
     problem: str = ""
@@ -77,6 +84,7 @@ class ReplayReport:
             "compared": self.compared,
             "differ": len(self.differences),
             "stale_commands": self.stale_commands,
+            "skipped_frames": self.skipped,
             "torn_bytes": self.torn_bytes,
             "problem": self.problem,
             "meta": self.meta,
@@ -117,6 +125,7 @@ def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
     log = read_log(path)
     rep = ReplayReport(torn_bytes=log.torn_bytes, problem=log.problem, meta=log.header.get("meta"))
     pending: tuple[int, DriveCommand] | None = None  # (frame seq, replayed command)
+    awaiting: int | None = None  # seq of a reset whose episode has not started yet
     bad = 0
     for rec in log.records:
         kind, m = rec.get("k"), rec.get("m")
@@ -125,6 +134,14 @@ def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
         try:
             if kind == "frame":
                 sensor = _frame(m)
+                if awaiting is not None:
+                    ep = m.get("episode")
+                    if isinstance(ep, dict) and ep.get("reset_seq") != awaiting:
+                        rep.skipped += 1
+                        continue  # still the old episode: the controller waits
+                    awaiting = None
+                    if isinstance(ep, dict) and callable(getattr(step, "reset", None)):
+                        step.reset()  # type: ignore[attr-defined]
                 if pending is not None:
                     rep.differences.append(Difference(pending[0], None, pending[1], math.inf))
                 rep.frames += 1
@@ -143,6 +160,8 @@ def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
                 # a new session (frame numbers start again), or the controller ended the
                 # episode instead of answering the frame: nothing to compare
                 pending = None
+                if kind == "reset" and isinstance(m.get("seq"), int):
+                    awaiting = m["seq"]
         except P.BadMessage:
             bad += 1
     if bad:

@@ -299,30 +299,11 @@ def test_presets_text(capsys):
     assert "120 ms" in out and "40 ms" in out  # the delay preset's 3 and 1 cycles of 40 ms
 
 
-def test_run_episodes_json(capsys):
-    d = call_json(capsys, "run", "--episodes", "2", "--preset", "grid", "--policy", "naive")
-    assert d["policy"] == "naive" and d["preset"] == "grid"
-    assert len(d["episodes"]) == 2
-    for i, e in enumerate(d["episodes"]):
-        assert e["episode"] == i
-        assert e["outcome"] in ("intercept", "contact", "timeout")
-        assert 0.0 < e["time"] <= 3.0
-        assert 0.5 <= e["ball_distance"] <= 1.5  # the grid preset's start distances
-    outcomes = [e["outcome"] for e in d["episodes"]]
-    assert d["intercepts"] == outcomes.count("intercept")
-    assert d["contacts"] == outcomes.count("intercept") + outcomes.count("contact")
-
-
-def test_run_default_policy_exists_or_fails_cleanly(capsys):
-    rc, out, err = call(capsys, "run", "--episodes", "1", "--preset", "grid")
-    if "catch" in sim.policy_names():
-        assert rc == 0
-    else:
-        assert_usage_error(rc, out, err, "catch")
+# `tribots run` itself (the full stack over the link) is tested in tests/test_run.py
 
 
 def test_run_needs_episodes(capsys):
-    rc, out, err = call(capsys, "run", "--episodes", "0", "--policy", "naive")
+    rc, out, err = call(capsys, "run", "--episodes", "0")
     assert_usage_error(rc, out, err, "--episodes")
 
 

@@ -39,6 +39,7 @@ from tribots.model import CYCLE_DT
 from tribots.types import DriveCommand, WorldState
 
 __all__ = [
+    "CommandTimeTruthSource",
     "EpisodeResult",
     "EstimateSource",
     "ScenarioResult",
@@ -105,6 +106,32 @@ class EstimateSource:
     def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
         # the model predicts through what the drive will really do, not the request
         self.model.command_issued(DriveCommand(*acceleration), self._t_now)
+
+
+class CommandTimeTruthSource:
+    """The true state at the moment the command being decided takes effect: perfect sensing
+    and perfect latency compensation (the episode is copied and run on through the commands
+    in flight). Behaviours run with no delays of their own on it, as on the world model's
+    estimate; the gap between the two is what the estimation costs."""
+
+    name = "truth at command time"
+
+    def reset(self, episode: Episode) -> None:
+        pass
+
+    def world(self, episode: Episode) -> WorldState:
+        import copy
+
+        ahead = copy.deepcopy(episode)
+        for _ in range(episode.preset.command_delay_cycles):
+            if ahead.done:
+                break
+            ahead.step(0.0, 0.0)  # queued behind the commands in flight; acts later
+        t = (episode.cycle + episode.preset.command_delay_cycles) * CYCLE_DT
+        return world_state_from_row(ahead.state, t)
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        pass
 
 
 class TruthSource:

@@ -15,6 +15,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "link": ("drivers.bench", "bench_link"),
     "worldmodel": ("tribots.bench_worldmodel", "bench_worldmodel"),
     "tree": ("tribots.bench_tree", "bench_tree"),
+    "loop": ("tribots.bench_loop", "bench_loop"),
 }
 """name -> (module, function); the function takes no arguments and returns a dict."""
 

@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--controller",
         metavar="MODULE:FACTORY",
         help="factory of the controller step (frame -> command), called with no arguments "
-        "(default: the one named in the log's header)",
+        "(default: the one named in the log's header, with the arguments recorded there)",
     )
     p.add_argument(
         "--tol", type=float, default=0.0, help="largest difference that counts as equal (0)"
@@ -37,13 +37,20 @@ def run(args: argparse.Namespace) -> int:
         header = read_log(args.log).header
     except (OSError, LogError) as e:
         raise UsageError(str(e)) from None
-    spec = args.controller or (header.get("meta") or {}).get("controller")
+    meta = header.get("meta") or {}
+    spec = args.controller or meta.get("controller")
     if not spec:
         raise UsageError("the log names no controller; pass --controller MODULE:FACTORY")
+    # a log written by `tribots run` also records how its controller was made
+    kwargs = meta.get("controller_args") if not args.controller else None
     try:
-        step = load_step_factory(spec)()
+        factory = load_step_factory(spec)
     except ValueError as e:
         raise UsageError(str(e)) from None
+    try:
+        step = factory(**kwargs) if isinstance(kwargs, dict) else factory()
+    except (ValueError, TypeError, OSError) as e:
+        raise UsageError(f"cannot make the controller {spec}: {e}") from None
     rep = replay(args.log, step, tol=args.tol)
     data = {"log": args.log, "controller": spec, "tol": args.tol, **rep.as_dict()}
     lines = [

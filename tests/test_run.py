@@ -1,0 +1,351 @@
+"""``tribots run``: the full stack (driver, world model, behaviours, driver) over a real link to
+``tribots sim serve`` in a child process; recording and replay; the lab protocol; the
+simulator never outliving the run (normal end, an exception, Ctrl-C); the robot stopped on
+Ctrl-C before the controller exits.
+
+Every child process is stopped in teardown; every wait is bounded.
+"""
+
+import contextlib
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.backends import DummyBackend
+from drivers.bridge import Bridge
+from drivers.process import Peer, sim_serve_argv
+from drivers.record import read_log
+from tribots.cli import main
+from tribots.controller import Controller
+from tribots.lab import CONFIGURATIONS, LAB_RUNS, SPEEDS, lab_runs, state_rows
+from tribots.runner import RunOptions, run_job
+
+CASES = 12
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def gone(proc: subprocess.Popen | int, timeout: float = 5.0) -> bool:
+    """The process has ended (and, for a child of ours, been reaped)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if isinstance(proc, int):
+            try:
+                os.kill(proc, 0)
+            except ProcessLookupError:
+                return True
+        elif proc.returncode is not None:
+            return True
+        time.sleep(0.02)
+    return False
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    """One lockstep run through the command line: its JSON, the log it recorded, its pictures."""
+    tmp = tmp_path_factory.mktemp("run")
+    log = tmp / "run.log"
+    argv = ["run", "--lockstep", "--episodes", str(CASES), "--preset", "delay", "--json",
+            "--record", str(log), "--out", str(tmp / "pics")]  # fmt: skip
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    assert rc == 0, err.getvalue()
+    return json.loads(out.getvalue()), log, tmp / "pics", err.getvalue()
+
+
+def test_lockstep_full_stack_gives_sensible_outcomes(lockstep_run):
+    d, _, _, lines = lockstep_run
+    assert d["episodes"] == CASES and len(d["episode_results"]) == CASES
+    outcomes = [e["outcome"] for e in d["episode_results"]]
+    assert set(outcomes) <= {"intercept", "contact", "timeout"}
+    assert d["intercepts"] == outcomes.count("intercept")
+    assert d["contacts"] == d["intercepts"] + outcomes.count("contact")
+    assert d["intercept"] >= 0.4  # the tree on the compensating world model (~70% here)
+    for e in d["episode_results"]:
+        assert 0.0 < e["time"] <= 3.0 and e["ticks"] >= 1
+        assert sum(e["usage"].values()) == e["ticks"]
+    use = d["usage"]["share_of_ticks"]
+    assert "learned" in use and math.isclose(sum(use.values()), 1.0)
+    assert d["controller_args"]["command_delay_cycles"] == 3  # the delay preset, from welcome
+    assert "predicted 160 ms ahead" in d["controller"]
+    assert lines.count(f"/{CASES}  ") == CASES  # a live line per episode, on stderr with --json
+
+
+def test_full_stack_agrees_with_the_in_process_estimate_runner(lockstep_run):
+    # same cases, clean sensors: the link changes nothing about the decisions
+    from behaviours.config import load_config
+    from sim import get_preset, make_cases
+    from tribots.scenario import EstimateSource, preset_defaults, run_scenarios
+
+    d = lockstep_run[0]
+    p = get_preset("delay")
+    r = run_scenarios(
+        lambda: load_config(None).build(preset_defaults(p, compensated=True)),
+        p,
+        make_cases(p, CASES, d["seed"]),
+        source=lambda: EstimateSource(noisy=False),
+    )
+    assert [e["outcome"] for e in d["episode_results"]] == r.outcomes
+
+
+def test_run_json_keys(lockstep_run):
+    d = lockstep_run[0]
+    for key in ("backend", "scenario", "preset", "noisy", "seed", "compensation", "endpoint",
+                "controller", "controller_args", "episodes", "intercepts", "contacts",
+                "timeouts", "intercept", "intercept_ci95", "contact", "contact_ci95",
+                "mean_time", "usage", "episode_results", "timing", "robot_stopped", "link",
+                "seconds", "pictures", "record", "interrupted", "server_pid"):  # fmt: skip
+        assert key in d, key
+    t = d["timing"]
+    for key in ("mode", "cycles", "overruns", "compute_ms", "compute_ms_p99", "phases_ms"):
+        assert key in t, key
+    assert set(t["phases_ms"]) == {"receive", "worldmodel", "behaviours", "send"}
+    assert t["mode"] == "lockstep" and t["overruns"] == 0 and t["timed_cycles"] > 100
+    assert set(d["usage"]) >= {"share_of_ticks", "ticks", "episodes"}
+    assert d["interrupted"] is False and d["backend"] == "sim"
+
+
+def test_normal_end_stops_the_robot_and_the_simulator(lockstep_run):
+    d = lockstep_run[0]
+    assert d["robot_stopped"] == {
+        "brake_sent": True,
+        "bye_sent": True,
+        "server_saw_bye": True,
+        "server_exit_code": 0,
+    }
+    assert gone(d["server_pid"])
+
+
+def test_pictures_are_written(lockstep_run):
+    d, _, pics, _ = lockstep_run
+    assert set(d["pictures"]) == {"trajectories", "timing"}
+    for name in ("trajectories.png", "timing.png"):
+        data = (pics / name).read_bytes()
+        assert data[:8] == PNG and len(data) > 5000
+
+
+def test_recorded_run_replays_without_differences(lockstep_run, capsys):
+    d, log, _, _ = lockstep_run
+    rec = read_log(log)
+    meta = rec.header["meta"]
+    assert meta["controller"] == "tribots.controller:controller_step"
+    assert meta["controller_args"] == d["controller_args"]
+    kinds = [r["k"] for r in rec.records]
+    assert kinds.count("reset") == CASES and kinds.count("cmd") > 100
+    assert main(["replay", str(log), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["differ"] == 0 and rep["compared"] >= kinds.count("cmd") - 2
+    # a controller that is not the recorded one is caught
+    assert main(["replay", str(log), "--controller", "drivers.steps:Hold"]) == 1
+    capsys.readouterr()
+
+
+def test_the_simulator_is_gone_after_an_exception(monkeypatch):
+    procs = []
+    calls = {"n": 0}
+    real = Controller.decide
+
+    def failing(self, world):
+        calls["n"] += bool(procs)  # counting from when the simulator runs
+        if calls["n"] == 30:
+            raise RuntimeError("a behaviour bug")
+        return real(self, world)
+
+    monkeypatch.setattr(Controller, "decide", failing)
+    opts = RunOptions(lockstep=True, episodes=3, out=None)
+    with pytest.raises(RuntimeError, match="a behaviour bug"):
+        run_job(opts, say=lambda s: None, on_server=procs.append)
+    assert len(procs) == 1 and gone(procs[0]) and procs[0].returncode == 0
+
+
+# ---------------------------------------------------------------- the lab protocol
+
+
+def test_lab_protocol_definition():
+    runs = lab_runs()
+    assert len(runs) == LAB_RUNS == 30
+    assert SPEEDS == (0.0, 1.0, 2.0) and len(CONFIGURATIONS) == 3
+    assert {r.speed for r in runs} == set(SPEEDS)
+    for c in CONFIGURATIONS:
+        mine = [r for r in runs if r.configuration == c.name]
+        assert len(mine) == 10
+        assert sorted({r.speed for r in mine}) == list(SPEEDS)
+    # the first nine runs are the 3 x 3 grid
+    assert {(r.configuration, r.speed) for r in runs[:9]} == {
+        (c.name, v) for c in CONFIGURATIONS for v in SPEEDS
+    }
+    for r in runs:
+        x, y, vx, vy = r.ball
+        assert r.robot[:2] == (0.0, 0.0) and r.robot[3:] == (0.0, 0.0, 0.0)
+        assert math.isclose(r.robot[2], math.atan2(y, x))  # facing the ball
+        assert abs(math.hypot(vx, vy) - r.speed) <= 0.05 * r.speed + 1e-12  # the ramp's spread
+        c = next(c for c in CONFIGURATIONS if c.name == r.configuration)
+        assert math.hypot(x - c.ball[0], y - c.ball[1]) <= 0.05 * math.sqrt(2) + 1e-12
+        if r.speed:  # a rolling ball comes towards the robot, inside the working area
+            assert vx * -x + vy * -y > 0
+            assert 1.0 <= math.hypot(x, y) <= 3.0
+    assert lab_runs() == runs and lab_runs(seed=1) != runs  # seeded
+    assert state_rows(runs).shape == (30, state_rows(runs[:1]).shape[1])
+
+
+def test_lab_scenario_through_the_stack_and_on_the_truth(capsys, tmp_path):
+    rc = main(["run", "--scenario", "lab", "--lockstep", "--episodes", "9", "--json",
+               "--no-plots"])  # fmt: skip
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["scenario"] == "lab" and d["preset"] == "delay" and d["noisy"] is True
+    assert "learned alone" in d["controller"]
+    res = d["episode_results"]
+    assert [(e["configuration"], e["speed"]) for e in res] == [
+        (r.configuration, r.speed) for r in lab_runs(9)
+    ]
+    tr = d["truth_runs"]
+    assert set(tr) == {"truth", "truth_at_command_time"}
+    for r in tr.values():
+        assert len(r["outcomes"]) == 9 and 0 <= r["intercepts"] <= r["contacts"] <= 9
+
+
+# ---------------------------------------------------------------- Ctrl-C, a real SIGINT
+
+
+def _start_run(*argv: str) -> subprocess.Popen:
+    """``tribots run ...`` as a child in its own process group (as a shell runs it)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "tribots.cli", "run", *argv],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+def _ctrl_c_after_first_episode(p: subprocess.Popen, timeout: float = 60.0) -> tuple[str, str]:
+    """Wait for the first episode's line, then Ctrl-C (SIGINT to the process group, as a
+    terminal does); the run's (stdout, stderr)."""
+    lines: list[str] = []
+    seen = threading.Event()
+
+    def read() -> None:
+        for line in p.stderr:
+            lines.append(line)
+            if "/50  " in line:
+                seen.set()
+
+    th = threading.Thread(target=read, daemon=True)
+    th.start()
+    try:
+        assert seen.wait(timeout), "".join(lines)
+        os.killpg(p.pid, signal.SIGINT)
+        out, _ = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+    th.join(5)
+    return out, "".join(lines)
+
+
+def test_ctrl_c_stops_the_robot_and_reaps_the_simulator(tmp_path):
+    p = _start_run("--episodes", "50", "--json", "--out", str(tmp_path))
+    out, err = _ctrl_c_after_first_episode(p)
+    assert p.returncode == 130, err
+    d = json.loads(out)
+    assert d["interrupted"] is True
+    assert d["robot_stopped"]["brake_sent"] and d["robot_stopped"]["bye_sent"]
+    assert d["robot_stopped"]["server_saw_bye"]  # the simulator took the bye before it ended
+    assert 1 <= d["episodes"] < 50
+    assert gone(d["server_pid"])
+    assert "Traceback" not in err
+
+
+def test_ctrl_c_against_a_running_robot_side_sends_it_the_bye():
+    with Peer(sim_serve_argv("tcp://127.0.0.1:*", mode="realtime"), ready_timeout=60) as sim:
+        p = _start_run("--backend", sim.endpoint, "--episodes", "50", "--no-plots", "--json")
+        out, err = _ctrl_c_after_first_episode(p)
+        assert p.returncode == 130, err
+        d = json.loads(out)
+        assert d["interrupted"] and d["robot_stopped"] == {"brake_sent": True, "bye_sent": True}
+        assert any("said bye; motors stop" in line for line in sim.lines)
+        assert sim.proc.poll() is None  # not ours to stop
+
+
+# ---------------------------------------------------------------- a robot: no episodes
+
+
+def test_free_run_against_a_robot_bridge():
+    b = Bridge(DummyBackend(), "tcp://127.0.0.1:*", mode="realtime")
+    endpoint = b.open()
+    stop = threading.Event()
+    th = threading.Thread(target=b.run, kwargs={"stop": stop, "max_seconds": 30}, daemon=True)
+    th.start()
+    try:
+        d = run_job(RunOptions(backend=endpoint, seconds=1.0, out=None), say=lambda s: None)
+    finally:
+        stop.set()
+        th.join(5)
+        b.close()
+    assert d["free_run"] and d["robot_side"]["kind"] == "robot"
+    assert 15 <= d["timing"]["cycles"] <= 30  # one second of 40 ms cycles
+    assert b.counts["bye"] == 1 and b.counts["cmd"] >= 15
+    assert d["robot_stopped"] == {"brake_sent": True, "bye_sent": True}
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--episodes", "0"], "--episodes"),
+        (["--backend", "localhost:5555"], "--backend"),
+        (["--backend", "tcp://127.0.0.1:5555", "--lockstep"], "--lockstep"),
+        (["--policy", "/nonexistent.policy"], "no such policy file"),
+        (["--config", "/nonexistent.toml"], "no such tree file"),
+        (["--preset", "nowhere"], "unknown preset"),
+    ],
+)
+def test_usage_errors(argv, message, capsys):
+    assert main(["run", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_record_refuses_to_overwrite(tmp_path, capsys):
+    log = tmp_path / "old.log"
+    log.write_bytes(b"x")
+    assert main(["run", "--record", str(log)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert Path(log).read_bytes() == b"x"
+
+
+def test_truth_at_command_time_is_the_state_when_the_command_acts():
+    from sim import Episode, get_preset, make_cases
+    from sim.truth import world_state_from_row
+    from tribots.scenario import CommandTimeTruthSource
+
+    src = CommandTimeTruthSource()
+    for name, ahead in (("delay", 3), ("lattice", 0)):
+        p = get_preset(name)
+        ep = Episode(p, make_cases(p, 1, 5)[0])
+        predicted, actual = [], []
+        for k in range(20):
+            predicted.append(src.world(ep))
+            actual.append(world_state_from_row(ep.state, ep.cycle * 0.04))
+            ep.step(2.0 * math.cos(k), 2.0 * math.sin(k))  # commands in flight of all kinds
+            if ep.done:
+                break
+        assert len(actual) > ahead + 5
+        # what was predicted at cycle k is what the robot and ball are at cycle k + delay
+        for w, a in zip(predicted, actual[ahead:], strict=False):
+            assert w.t == pytest.approx(a.t)
+            assert (w.robot.x, w.robot.y, w.robot.vx, w.ball.x) == pytest.approx(
+                (a.robot.x, a.robot.y, a.robot.vx, a.ball.x), abs=1e-12
+            )
