@@ -43,6 +43,26 @@ def mean_interval(x: np.ndarray, z: float = Z95) -> tuple[float, float, float]:
     return (m, m - half, m + half)
 
 
+def outcome_figures(
+    n: int, intercepts: int, bumps: int, timeouts: int, intercept_times: np.ndarray
+) -> dict:
+    """The spec's figures of ``n`` episodes: rates with Wilson intervals, the mean time to
+    intercept with a normal interval, and the counts. One definition for every scorer (batch
+    policies, behaviour trees, runs over the link), so their figures compare."""
+    m, lo, hi = mean_interval(np.asarray(intercept_times, dtype=np.float64))
+    return {
+        "intercept": intercepts / n,
+        "intercept_ci95": wilson_interval(intercepts, n),
+        "contact": (intercepts + bumps) / n,
+        "contact_ci95": wilson_interval(intercepts + bumps, n),
+        "mean_time": m,
+        "mean_time_ci95": (lo, hi),
+        "intercepts": intercepts,
+        "bumps": bumps,
+        "timeouts": timeouts,
+    }
+
+
 @dataclass
 class Score:
     """The result of scoring one policy on one test set."""
@@ -91,23 +111,18 @@ def score_policy(
     sim = run_policy(policy, preset, make_cases(preset, cases, seed))
     seconds = time.perf_counter() - t0
     n = sim.n
-    k_int = int(np.count_nonzero(sim.outcome == INTERCEPT))
-    k_bump = int(np.count_nonzero(sim.outcome == CONTACT))
-    k_out = int(np.count_nonzero(sim.outcome == TIMEOUT))
-    m, lo, hi = mean_interval(sim.end_time()[sim.outcome == INTERCEPT])
+    figures = outcome_figures(
+        n,
+        int(np.count_nonzero(sim.outcome == INTERCEPT)),
+        int(np.count_nonzero(sim.outcome == CONTACT)),
+        int(np.count_nonzero(sim.outcome == TIMEOUT)),
+        sim.end_time()[sim.outcome == INTERCEPT],
+    )
     return Score(
         policy=policy.name,
         preset=preset.name,
         cases=n,
         seed=seed,
-        intercept=k_int / n,
-        intercept_ci95=wilson_interval(k_int, n),
-        contact=(k_int + k_bump) / n,
-        contact_ci95=wilson_interval(k_int + k_bump, n),
-        mean_time=m,
-        mean_time_ci95=(lo, hi),
-        intercepts=k_int,
-        bumps=k_bump,
-        timeouts=k_out,
+        **figures,
         seconds=seconds,
     )

@@ -245,24 +245,33 @@ def make_starts(scenario: str, preset: Any, n: int, seed: int) -> tuple[list[Sta
 
 
 def score(outcomes: list[str], times: list[float]) -> dict[str, Any]:
-    from sim.scoring import wilson_interval
+    from sim.scoring import outcome_figures
 
     n = len(outcomes)
     k_int = outcomes.count("intercept")
     k_con = k_int + outcomes.count("contact")
-    t = [x for x, o in zip(times, outcomes, strict=True) if o == "intercept"]
-    return {
+    out: dict[str, Any] = {
         "episodes": n,
         "intercepts": k_int,
         "contacts": k_con,
         "timeouts": outcomes.count("timeout"),
         "aborted": outcomes.count("aborted"),
-        "intercept": k_int / n if n else math.nan,
-        "intercept_ci95": wilson_interval(k_int, n) if n else (math.nan, math.nan),
-        "contact": k_con / n if n else math.nan,
-        "contact_ci95": wilson_interval(k_con, n) if n else (math.nan, math.nan),
-        "mean_time": float(np.mean(t)) if t else math.nan,
+        "intercept": math.nan,
+        "intercept_ci95": (math.nan, math.nan),
+        "contact": math.nan,
+        "contact_ci95": (math.nan, math.nan),
+        "mean_time": math.nan,
     }
+    if n:
+        t = [x for x, o in zip(times, outcomes, strict=True) if o == "intercept"]
+        f = outcome_figures(n, k_int, k_con - k_int, out["timeouts"], np.asarray(t))
+        out.update(
+            {
+                k: f[k]
+                for k in ("intercept", "intercept_ci95", "contact", "contact_ci95", "mean_time")
+            }
+        )
+    return out
 
 
 def usage_summary(results: list[dict]) -> dict[str, Any]:

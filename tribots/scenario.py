@@ -33,7 +33,7 @@ from behaviours.learned import LearnedIntercept
 from sim.batch import Episode
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import Preset
-from sim.scoring import mean_interval, wilson_interval
+from sim.scoring import outcome_figures
 from sim.truth import world_state_from_row
 from tribots.model import CYCLE_DT
 from tribots.types import DriveCommand, WorldState
@@ -311,10 +311,13 @@ def run_scenarios(
         if progress is not None and ((i + 1) % 100 == 0 or i + 1 == n):
             k = outcomes.count("intercept")
             progress(f"{name}: {i + 1}/{n} episodes, intercept {100 * k / (i + 1):.1f}%")
-    k_int = outcomes.count("intercept")
-    k_bump = outcomes.count("contact")
-    k_out = outcomes.count("timeout")
-    m, lo, hi = mean_interval(np.asarray(times))
+    figures = outcome_figures(
+        n,
+        outcomes.count("intercept"),
+        outcomes.count("contact"),
+        outcomes.count("timeout"),
+        np.asarray(times),
+    )
     ticks = sum(usage.values())
     return ScenarioResult(
         tree=name,
@@ -322,15 +325,7 @@ def run_scenarios(
         source=source().name,
         cases=n,
         seed=seed,
-        intercept=k_int / n,
-        intercept_ci95=wilson_interval(k_int, n),
-        contact=(k_int + k_bump) / n,
-        contact_ci95=wilson_interval(k_int + k_bump, n),
-        mean_time=m,
-        mean_time_ci95=(lo, hi),
-        intercepts=k_int,
-        bumps=k_bump,
-        timeouts=k_out,
+        **figures,
         usage={k: v / ticks for k, v in usage.most_common()},
         switches_per_episode=switches / n,
         seconds=time.perf_counter() - t0,
