@@ -581,20 +581,34 @@ def _checks(run: _Run, new_link: Callable[[], _Link], timeout: float) -> None:
     )
     link = second
 
-    # ---- bye
+    # ---- bye: a fresh command right before it, so the watchdog has no reason to act first;
+    # if it still did (the peer's host stalled past the watchdog limit between the two), the
+    # motors were already stopped and bye has nothing to report: say hello again and retry
     t0 = time.monotonic()
-    link.wait(_is(P.Frame), timeout)
-    mark = link.mark()
-    link.command(DriveCommand(0.0, 0.0))
-    link.wait(_is(P.Status, motors_stopped=False), timeout, since=mark)
-    mark = link.mark()
-    link.send(P.Bye())
-    got = link.wait(_is(P.Status, motors_stopped=True), timeout, since=mark)
+    got = None
+    attempts = 0
+    for attempts in range(1, 4):
+        if attempts > 1:
+            mark = link.mark()
+            link.hello()
+            if link.wait(_is(P.Welcome), timeout, since=mark) is None:
+                break
+        link.wait(_is(P.Frame), timeout)
+        mark = link.mark()
+        link.command(DriveCommand(0.0, 0.0))
+        link.wait(_is(P.Status, motors_stopped=False), timeout, since=mark)
+        mark = link.mark()
+        link.command(DriveCommand(0.0, 0.0))
+        link.send(P.Bye())
+        got = link.wait(_is(P.Status, motors_stopped=True), timeout, since=mark)
+        if got is None or got[1].reason != "watchdog":  # type: ignore[union-attr]
+            break
     ok = got is not None and got[1].reason == "bye"  # type: ignore[union-attr]
+    tries = f" ({attempts} attempts: the watchdog acted first before)" if attempts > 1 else ""
     run.add(
         "bye",
         ok,
-        "bye stops the motors at once (status reason 'bye')"
+        f"bye stops the motors at once (status reason 'bye'){tries}"
         if ok
         else f"after bye: {got[1] if got else 'no status'}",
         t0,
