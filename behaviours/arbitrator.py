@@ -30,7 +30,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from behaviours.base import Behaviour, Passed, Trace, finite_command
-from tribots.types import DriveCommand, WorldState
+from tribots.core.types import DriveCommand, WorldState
 
 __all__ = ["Option", "PriorityArbitrator"]
 

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from tribots.model import A_MAX, CYCLE_DT
-from tribots.types import BallState, DriveCommand, WorldState
+from tribots.core.model import A_MAX, CYCLE_DT
+from tribots.core.types import BallState, DriveCommand, WorldState
 
 __all__ = [
     "Behaviour",

@@ -9,7 +9,7 @@ arbitrator did not need to ask are also probed (``invocable now: yes/no``), side
 import math
 
 from behaviours.base import Behaviour, Trace
-from tribots.types import WorldState
+from tribots.core.types import WorldState
 
 __all__ = ["format_params", "render_tree", "trace_by_node"]
 

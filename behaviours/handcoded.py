@@ -3,12 +3,12 @@
 * :class:`Stop` -- brake to rest; always invocable, the lowest priority of every tree.
 * :class:`ApproachStillBall` -- drive to a ball lying still and touch it softly with the face.
 * :class:`ChaseBall` -- follow a ball rolling away and close in on it from behind.
-* :class:`CatchIntercept` -- the ``catch`` controller of :mod:`tribots.controllers` (the
+* :class:`CatchIntercept` -- the ``catch`` controller of :mod:`tribots.core.steering` (the
   baseline the learned policy is measured against) as a behaviour, with its delay prediction.
 * :class:`FaceBall` -- stop and let the orientation controller turn the robot to the ball.
 
 Every drive command carries ``face`` = the ball, so the robot's orientation controller (the
-spec's, :func:`tribots.model.orientation_step`) keeps the front face on the ball. The soft
+spec's, :func:`tribots.core.model.orientation_step`) keeps the front face on the ball. The soft
 approaches share one velocity law (:func:`soft_approach`): the ball's velocity plus a closing
 speed that falls with the remaining gap so that the face meets the ball at about
 ``closing_speed``, well inside the intercept's 0.6 m/s.
@@ -22,8 +22,7 @@ import math
 import numpy as np
 
 from behaviours.base import Behaviour, drive_acceleration, usable
-from tribots.controllers import catch_kernel
-from tribots.model import (
+from tribots.core.model import (
     A_MAX,
     BALL_DECEL,
     CONTACT_FRONT_DISTANCE,
@@ -34,8 +33,22 @@ from tribots.model import (
     orientation_step,
     wrap_angle,
 )
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
-from tribots.types import DriveCommand, WorldState
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
+from tribots.core.steering import catch_kernel
+from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [
     "DEFAULT_V_MAX",
@@ -326,7 +339,7 @@ class ChaseBall(Behaviour):
 
 
 class CatchIntercept(Behaviour):
-    """The ``catch`` controller (:func:`tribots.controllers.catch_kernel`) as a behaviour.
+    """The ``catch`` controller (:func:`tribots.core.steering.catch_kernel`) as a behaviour.
 
     The kernel plans a rendezvous of the front face with the ball, replanned every cycle. With
     delays configured it predicts the state, through the commands in flight, to the time the
@@ -451,7 +464,7 @@ class FaceBall(Behaviour):
     """Stop and let the orientation controller turn the front face to a nearby ball.
 
     Whether the robot faces the ball is judged with the spec's orientation controller
-    (:func:`tribots.model.orientation_step`, shared with the simulator): the heading error
+    (:func:`tribots.core.model.orientation_step`, shared with the simulator): the heading error
     left after one more control cycle of it.
 
     Args:

@@ -1,7 +1,7 @@
 """The learned intercept as a behaviour: a Q-learned policy file, played as it was trained.
 
-* State: :func:`tribots.mdp.mdp_state`, the very function training calls (through
-  ``tribots.mdp.row_mdp_state``), on the ball-minus-robot position, the robot velocity and
+* State: :func:`tribots.core.mdp.mdp_state`, the very function training calls (through
+  ``tribots.core.mdp.row_mdp_state``), on the ball-minus-robot position, the robot velocity and
   the ball's direction and speed of the ``WorldState``. With a mirrored map the state is folded
   into y >= 0 and the action mirrored back, as in training.
 * Action: the greedy one of the map, an acceleration of 4 m/s^2 in one of 8 directions of the
@@ -19,7 +19,7 @@ With ``gated = false`` the behaviour plays the policy wherever there is a ball (
 alone, as ``tribots eval`` scores it; for comparisons).
 
 A policy trained with latency compensation (its file says ``compensate``) decides on the state
-predicted, with the model (``tribots.qlearn.predict_rows``, as in training), through the
+predicted, with the model (``tribots.learning.qlearn.predict_rows``, as in training), through the
 commands in flight to the time its command takes effect, when the behaviour is configured with
 the delays (``command_delay_cycles``, ``observation_delay_cycles``; the commands in flight are
 those reported through :meth:`~behaviours.base.Behaviour.sent`). With a world model that
@@ -33,8 +33,8 @@ import numpy as np
 
 from behaviours.base import Behaviour, describe_path, drive_acceleration, resolve_path, usable
 from behaviours.handcoded import DEFAULT_V_MAX
-from tribots.approx import features, q_values
-from tribots.mdp import (
+from tribots.core.approx import features, q_values
+from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
     action_acceleration,
@@ -42,10 +42,23 @@ from tribots.mdp import (
     mdp_state,
     mirror_action,
 )
-from tribots.model import ACTION_CYCLES, predict_rows
-from tribots.policyfile import PolicyFile, PolicyFileError, load_policy_file
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
-from tribots.types import DriveCommand, WorldState
+from tribots.core.model import ACTION_CYCLES, predict_rows
+from tribots.core.policyfile import PolicyFile, PolicyFileError, load_policy_file
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
+from tribots.core.types import DriveCommand, WorldState
 
 __all__ = ["DEFAULT_POLICY", "LearnedIntercept", "load_policy_cached"]
 

@@ -4,8 +4,9 @@ A :class:`Backend` is the robot behind the bridge. Each control cycle the bridge
 ``step(cmd)`` with the command to carry out for the coming cycle (``None`` when the motors are
 stopped) and then ``read()`` for the frame it sends. ``stop()`` is called the moment the
 watchdog fires, so a real drive stops at once rather than at the next cycle. The simulator
-(``sim.server.SimBackend``) and the motor-board backend (``drivers.hardware.HardwareBackend``)
-are backends; so is :class:`DummyBackend`, a point robot for tests of the link itself.
+(``tribots.evaluation.sim_server.SimBackend``) and the motor-board backend
+(``drivers.hardware.HardwareBackend``) are backends;
+so is :class:`DummyBackend`, a point robot for tests of the link itself.
 """
 
 import math
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from drivers.protocol import CYCLE_S, EpisodeInfo, Reset, SimInfo, Truth
-from tribots.types import DriveCommand
+from tribots.core.types import DriveCommand
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,7 +32,7 @@ from drivers.security import (
     configure,
     start_authenticator,
 )
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 log = logging.getLogger("drivers.bridge")
 

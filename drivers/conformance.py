@@ -19,7 +19,7 @@ import zmq
 
 from drivers import protocol as P
 from drivers.security import ClientKeys, apply_client_keys, configure
-from tribots.types import DriveCommand
+from tribots.core.types import DriveCommand
 
 
 @dataclass

@@ -28,7 +28,7 @@ import zmq
 
 from drivers import protocol as P
 from drivers.security import ClientKeys, apply_client_keys, configure
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 log = logging.getLogger("drivers.driver")
 

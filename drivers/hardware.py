@@ -23,7 +23,7 @@ from typing import Protocol
 
 from drivers.backends import Reading, ResetUnsupported, clip_norm
 from drivers.protocol import CYCLE_S, Reset
-from tribots.types import DriveCommand
+from tribots.core.types import DriveCommand
 
 Wheels = tuple[float, float, float]
 
@@ -144,7 +144,7 @@ class HardwareBackend:
             self.heading = pose[2]
 
     def step(self, cmd: DriveCommand | None) -> None:
-        from tribots.model import orientation_step
+        from tribots.core.model import orientation_step
 
         if cmd is None:
             self.stop()

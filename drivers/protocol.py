@@ -19,7 +19,7 @@ from typing import Any
 
 import msgpack
 
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 PROTOCOL_VERSION = 1
 """The version this module speaks."""

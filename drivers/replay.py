@@ -22,7 +22,7 @@ from typing import Any
 
 from drivers import protocol as P
 from drivers.record import read_log
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 Step = Callable[[SensorFrame], DriveCommand]
 

@@ -9,7 +9,7 @@ stateful controller (Kalman filters, an arbitrator) starts fresh for each replay
 import math
 
 from drivers.protocol import CYCLE_S
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 
 class ChaseBall:

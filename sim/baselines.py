@@ -1,6 +1,6 @@
 """The hand-coded baselines as batch policies: ``naive`` and ``catch``.
 
-The control laws are the kernels of :mod:`tribots.controllers`; this module adapts them to
+The control laws are the kernels of :mod:`tribots.core.steering`; this module adapts them to
 the :class:`sim.policies.Policy` interface and registers them by name.
 """
 
@@ -8,7 +8,7 @@ import numpy as np
 
 from sim.policies import register_policy
 from sim.presets import Preset
-from tribots.controllers import catch_kernel, naive_kernel
+from tribots.core.steering import catch_kernel, naive_kernel
 
 
 class NaivePolicy:

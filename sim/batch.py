@@ -12,8 +12,8 @@ import numpy as np
 
 from sim.physics import advance_cycle
 from sim.presets import Preset
-from tribots.model import CYCLE_STEPS, PHYSICS_DT
-from tribots.state import OUTCOME_NAMES, RUNNING, STATE_SIZE
+from tribots.core.model import CYCLE_STEPS, PHYSICS_DT
+from tribots.core.state import OUTCOME_NAMES, RUNNING, STATE_SIZE
 
 
 class BatchSim:

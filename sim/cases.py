@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from sim.presets import Preset
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, STATE_SIZE
+from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, STATE_SIZE
 
 DEFAULT_TEST_SEED = 2006
 """Seed of the standard test set (the year the paper's team became world champion)."""

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.model import (
+from tribots.core.model import (
     A_MAX,
     BALL_RADIUS,
     CYCLE_STEPS,
@@ -20,7 +20,7 @@ from tribots.model import (
     ROBOT_RADIUS,
     motion,
 )
-from tribots.state import (
+from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,

@@ -1,6 +1,6 @@
 """The policy interface of the batch simulator, and the registry of named policies.
 
-A policy maps what the controller sees (state rows, see ``tribots.state``) to world-frame
+A policy maps what the controller sees (state rows, see ``tribots.core.state``) to world-frame
 accelerations, for all episodes of a batch at once. It is told the control cycle so that a
 policy which holds its action (the learned one holds each for 0.24 s) can keep count.
 """

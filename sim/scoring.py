@@ -14,7 +14,7 @@ from sim.batch import BatchSim
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.policies import Policy
 from sim.presets import Preset
-from tribots.state import CONTACT, INTERCEPT, TIMEOUT
+from tribots.core.state import CONTACT, INTERCEPT, TIMEOUT
 
 Z95 = 1.959963984540054
 

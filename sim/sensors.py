@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.batch import Episode
-from tribots.model import CYCLE_DT
-from tribots.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
-from tribots.types import SensorFrame
+from tribots.core.model import CYCLE_DT
+from tribots.core.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
+from tribots.core.types import SensorFrame
 
 
 @dataclass(frozen=True)

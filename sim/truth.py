@@ -6,8 +6,8 @@ the world model's estimate, and compare the two; both are ``WorldState``.
 
 import numpy as np
 
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
-from tribots.types import BallState, RobotState, WorldState
+from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
+from tribots.core.types import BallState, RobotState, WorldState
 
 
 def world_state_from_row(row: np.ndarray, t: float) -> WorldState:

@@ -6,9 +6,9 @@ from pathlib import Path
 
 from behaviours.base import Behaviour
 from sim.presets import get_preset
-from tribots.policyfile import PolicyFile, save_policy
-from tribots.train import MapSpec, paper_map, train
-from tribots.types import BallState, DriveCommand, RobotState, WorldState
+from tribots.core.policyfile import PolicyFile, save_policy
+from tribots.core.types import BallState, DriveCommand, RobotState, WorldState
+from tribots.learning.train import MapSpec, paper_map, train
 
 
 def world(

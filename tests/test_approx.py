@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from tribots.approx import (
+from tribots.core.approx import (
     GRID,
     LATTICE,
     FunctionMap,

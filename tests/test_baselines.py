@@ -21,7 +21,7 @@ from sim import Episode, make_cases, make_policy, policy_names, score_policy
 from sim.baselines import CatchPolicy, NaivePolicy
 from sim.presets import PRESETS
 from sim.scoring import run_policy
-from tribots.state import (
+from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,

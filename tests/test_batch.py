@@ -13,7 +13,7 @@ import pytest
 from sim.batch import BatchSim, Episode
 from sim.cases import make_cases
 from sim.presets import PRESETS
-from tribots.state import (
+from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,

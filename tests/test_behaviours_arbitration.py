@@ -9,8 +9,8 @@ from behaviours_support import Scripted, world
 
 from behaviours.arbitrator import Option, PriorityArbitrator
 from behaviours.base import Behaviour, drive_acceleration
-from tribots.model import A_MAX
-from tribots.types import DriveCommand
+from tribots.core.model import A_MAX
+from tribots.core.types import DriveCommand
 
 W = world()
 

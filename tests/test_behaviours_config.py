@@ -15,7 +15,7 @@ from behaviours.handcoded import CatchIntercept, FaceBall
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
 from behaviours.registry import BUILTINS
 from tribots.cli import main
-from tribots.worldjson import WorldFileError, load_worlds, world_from_dict, world_to_dict
+from tribots.core.worldjson import WorldFileError, load_worlds, world_from_dict, world_to_dict
 
 
 @pytest.fixture(scope="module")

@@ -18,11 +18,11 @@ from behaviours.handcoded import (
 )
 from sim import Episode, get_preset, make_cases
 from sim.truth import world_state_from_row
-from tribots.controllers import catch_kernel
-from tribots.model import CYCLE_STEPS, PHYSICS_DT, orientation_step, wrap_angle
-from tribots.scenario import run_episode
-from tribots.state import BSPEED, BUX, BUY, STATE_SIZE
-from tribots.types import DriveCommand
+from tribots.core.model import CYCLE_STEPS, PHYSICS_DT, orientation_step, wrap_angle
+from tribots.core.state import BSPEED, BUX, BUY, STATE_SIZE
+from tribots.core.steering import catch_kernel
+from tribots.core.types import DriveCommand
+from tribots.evaluation.scenario import run_episode
 
 NAN = math.nan
 BAD_WORLDS = {

@@ -11,13 +11,13 @@ from behaviours.base import describe_path, package_data, resolve_path
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
 from sim import get_preset, make_cases
 from sim.truth import world_state_from_row
-from tribots.learned import greedy_actions
-from tribots.mdp import STATE_DIM, action_acceleration, row_mdp_state
-from tribots.model import ACTION_CYCLES
-from tribots.policyfile import PolicyFileError, load_policy_file
-from tribots.state import BUX, BUY, BX, BY, RVX, RVY, RX, RY
-from tribots.train import working_area
-from tribots.types import DriveCommand
+from tribots.core.mdp import STATE_DIM, action_acceleration, row_mdp_state
+from tribots.core.model import ACTION_CYCLES
+from tribots.core.policyfile import PolicyFileError, load_policy_file
+from tribots.core.state import BUX, BUY, BX, BY, RVX, RVY, RX, RY
+from tribots.core.types import DriveCommand
+from tribots.learning.batch_policy import greedy_actions
+from tribots.learning.train import working_area
 
 
 @pytest.fixture(scope="module")

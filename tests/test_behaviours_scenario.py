@@ -11,21 +11,16 @@ from behaviours_support import tiny_policy, toml_str
 from behaviours.base import drive_acceleration, package_data
 from behaviours.config import load_config
 from behaviours.learned import DEFAULT_POLICY
+from behaviours.trees import catch_alone, learned_alone, preset_defaults
 from sim import get_preset, make_cases, make_policy
 from sim.scoring import run_policy
-from tribots.bench_tree import bench_tree
+from tribots.benchmarks.tree import bench_tree
 from tribots.cli import main
-from tribots.model import CYCLE_DT
-from tribots.policyfile import load_policy_file
-from tribots.scenario import (
-    TruthSource,
-    catch_alone,
-    learned_alone,
-    preset_defaults,
-    run_episode,
-    run_scenarios,
-)
-from tribots.state import OUTCOME_NAMES
+from tribots.core.model import CYCLE_DT
+from tribots.core.policyfile import load_policy_file
+from tribots.core.state import OUTCOME_NAMES
+from tribots.evaluation.scenario import TruthSource, run_episode, run_scenarios
+from tribots.learning.batch_policy import LearnedPolicy
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +55,7 @@ def test_learned_alone_matches_the_batch_policy(policies, preset_name):
     pf = load_policy_file(policies[preset_name])
     assert pf.compensate == (preset_name == "delay")
     cases = make_cases(preset, 30, 4)
-    want = batch_outcomes(pf.policy(), preset, cases)
+    want = batch_outcomes(LearnedPolicy.from_file(pf), preset, cases)
     got = run_scenarios(lambda: learned_alone(policies[preset_name], preset), preset, cases)
     assert got.outcomes == want
     assert len(set(want)) > 1  # not all alike: the comparison means something

@@ -13,7 +13,20 @@ import pytest
 
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import PRESETS
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
 
 SPEC = {
     # r_max, half angle, vb_max, vr_max (= v_max)

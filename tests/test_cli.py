@@ -19,8 +19,7 @@ import pytest
 
 import sim
 from sim.policies import _REGISTRY
-from tribots.cli import main
-from tribots.commands import COMMANDS
+from tribots.cli import COMMANDS, main
 
 SUBCOMMANDS = ("run", "eval", "train", "experiment", "bench", "presets")
 TRIBOTS = Path(sys.executable).with_name("tribots")

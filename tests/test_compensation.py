@@ -4,11 +4,11 @@ exact state at the moment its next command takes effect (the delay preset's 40 m
 import numpy as np
 
 from sim import BatchSim, get_preset, make_cases
-from tribots.approx import FunctionMap
-from tribots.learned import LearnedPolicy
-from tribots.mdp import N_ACTIONS
-from tribots.model import ACTION_CYCLES, predict_rows
-from tribots.train import paper_map, train
+from tribots.core.approx import FunctionMap
+from tribots.core.mdp import N_ACTIONS
+from tribots.core.model import ACTION_CYCLES, predict_rows
+from tribots.learning.batch_policy import LearnedPolicy
+from tribots.learning.train import paper_map, train
 
 
 def _random_map(seed: int) -> FunctionMap:

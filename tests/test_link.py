@@ -26,7 +26,7 @@ from drivers.record import Recorder, read_log
 from drivers.replay import replay
 from drivers.security import configure, generate_keys, load_client_keys, load_server_keys
 from drivers.steps import ChaseBall, Hold
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 T = 5.0  # generous timeout for anything that should take milliseconds
 
@@ -353,7 +353,7 @@ def _run_episode(d: Driver, step, reset: P.Reset | None = None, case=None) -> li
 
 def test_record_over_the_link_and_replay(tmp_path):
     from sim.presets import get_preset
-    from sim.server import SimBackend
+    from tribots.evaluation.sim_server import SimBackend
 
     path = tmp_path / "run.log"
     rec = Recorder(path, {"controller": "drivers.steps:ChaseBall"})
@@ -380,7 +380,7 @@ def test_lockstep_link_gives_exactly_the_in_process_episode():
     from sim.cases import make_cases
     from sim.presets import get_preset
     from sim.sensors import SensorModel
-    from sim.server import SimBackend
+    from tribots.evaluation.sim_server import SimBackend
 
     preset = get_preset("delay")
     with serving(SimBackend(preset), mode="lockstep") as (_, endpoint):

@@ -27,7 +27,7 @@ from drivers.security import (
     load_server_keys,
 )
 from drivers.steps import ChaseBall, Hold, Smoothed
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 
 # ------------------------------------------------------------------ endpoints and keys
 
@@ -148,7 +148,7 @@ def test_hardware_backend_drives_wheels_and_stops_them():
 
 
 def test_hardware_backend_turns_to_face_with_the_reference_controller():
-    from tribots.model import orientation_step
+    from tribots.core.model import orientation_step
 
     board = RecordingMotorBoard()
     hw = HardwareBackend(board, FixedLocalisation(pose=(0.0, 0.0, 0.0), ball=(0.0, 2.0)))
@@ -261,7 +261,7 @@ def test_command_delta():
 def test_sim_backend_reset_by_case_state_and_own_sequence():
     from sim.cases import make_cases
     from sim.presets import get_preset
-    from sim.server import SimBackend, state_row
+    from tribots.evaluation.sim_server import SimBackend, state_row
 
     preset = get_preset("lattice")
     b = SimBackend(preset, seed=3)
@@ -282,7 +282,7 @@ def test_sim_backend_reset_by_case_state_and_own_sequence():
 
 def test_sim_backend_brakes_when_the_motors_stop_and_freezes_after_the_outcome():
     from sim.presets import get_preset
-    from sim.server import SimBackend
+    from tribots.evaluation.sim_server import SimBackend
 
     b = SimBackend(get_preset("grid"))
     b.reset(P.Reset(1, state=P.InitialState((0, 0, 0, 0.1, 0.0, 0), (1.2, 0.0, -0.2, 0.0))))
@@ -304,7 +304,7 @@ def test_sim_backend_brakes_when_the_motors_stop_and_freezes_after_the_outcome()
 
 def test_sim_backend_frame_time_lags_by_the_observation_delay():
     from sim.presets import get_preset
-    from sim.server import SimBackend
+    from tribots.evaluation.sim_server import SimBackend
 
     b = SimBackend(get_preset("delay"))
     assert b.sim_info.command_delay_cycles == 3 and b.sim_info.observation_delay_cycles == 1

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from tribots.loop import PHASES, ControlLoop, CycleStats, Deadlines, LinkError, bare_loop
-from tribots.types import DriveCommand, RobotState, SensorFrame, WorldState
+from tribots.core.types import DriveCommand, RobotState, SensorFrame, WorldState
+from tribots.runtime.loop import PHASES, ControlLoop, CycleStats, Deadlines, LinkError, bare_loop
 
 P = 0.04
 

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from sim.cases import make_cases
 from sim.physics import clip_acceleration, physics_step
 from sim.presets import PRESETS
-from tribots.mdp import (
+from tribots.core.mdp import (
     FAIL_VALUE,
     GAMMA,
     INTERCEPT_REWARD,
@@ -27,7 +27,7 @@ from tribots.mdp import (
     mdp_state,
     mirror_action,
 )
-from tribots.state import (
+from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.physics import advance_cycle, body_distance, clip_acceleration, physics_step
-from tribots.model import orientation_step, wrap_angle
-from tribots.state import (
+from tribots.core.model import orientation_step, wrap_angle
+from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,

@@ -16,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim import get_preset
-from tribots.approx import GRID, LATTICE, FunctionMap
-from tribots.policyfile import (
+from tribots.core.approx import GRID, LATTICE, FunctionMap
+from tribots.core.policyfile import (
     MAGIC,
     PolicyFile,
     PolicyFileError,
@@ -25,7 +25,8 @@ from tribots.policyfile import (
     read_header,
     save_policy,
 )
-from tribots.train import MapSpec, paper_map, train
+from tribots.learning.batch_policy import LearnedPolicy
+from tribots.learning.train import MapSpec, paper_map, train
 
 FUZZ = settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
@@ -129,7 +130,7 @@ def test_round_trip_is_exact(tmp_path, kind, mirror):
     # the loaded map acts like the saved one
     X = np.random.default_rng(1).uniform(-1.5, 1.5, size=(50, 5))
     np.testing.assert_array_equal(pf.qmap.values_batch(X), m.values_batch(X))
-    assert pf.policy().name == META["name"]
+    assert LearnedPolicy.from_file(pf).name == META["name"]
 
 
 def test_header_describes_the_file(saved):

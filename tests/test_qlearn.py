@@ -3,7 +3,7 @@
 Reproducibility is checked bit for bit (a seed names one result, however the run is cut into
 chunks); learning is checked by an effect far outside noise (an all-zero map never
 intercepts; a little training makes it intercept a sizeable share); the acting side is
-checked against the map's own values on the MDP state of :mod:`tribots.mdp`.
+checked against the map's own values on the MDP state of :mod:`tribots.core.mdp`.
 """
 
 import math
@@ -11,15 +11,29 @@ import math
 import numpy as np
 import pytest
 
-import tribots.learned
-import tribots.mdp
-import tribots.qlearn
+import tribots.core.mdp
+import tribots.learning.batch_policy
+import tribots.learning.qlearn
 from sim import get_preset, score_policy
 from sim.batch import BatchSim
 from sim.cases import make_cases
-from tribots.learned import LearnedPolicy, greedy_actions
-from tribots.mdp import mdp_state, row_mdp_state
-from tribots.qlearn import (
+from tribots.core.mdp import mdp_state, row_mdp_state
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
+from tribots.learning.batch_policy import LearnedPolicy, greedy_actions
+from tribots.learning.qlearn import (
     N_STATS,
     ST_CONTACTS,
     ST_EXITS,
@@ -29,8 +43,7 @@ from tribots.qlearn import (
     seed_kernel_rng,
     state_row_from_mdp,
 )
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
-from tribots.train import MapSpec, make_config, paper_map, train
+from tribots.learning.train import MapSpec, make_config, paper_map, train
 
 GRID = get_preset("grid")
 LATTICE = get_preset("lattice")
@@ -276,8 +289,8 @@ def test_transition_start_rows_have_the_node_as_mdp_state():
 
 def test_training_and_acting_share_the_mdp_state():
     # training and acting call the one MDP state function of a row
-    assert tribots.qlearn.row_mdp_state is tribots.mdp.row_mdp_state
-    assert tribots.learned.row_mdp_state is tribots.mdp.row_mdp_state
+    assert tribots.learning.qlearn.row_mdp_state is tribots.core.mdp.row_mdp_state
+    assert tribots.learning.batch_policy.row_mdp_state is tribots.core.mdp.row_mdp_state
     rng = np.random.default_rng(3)
     for r in random_rows(rng, 200):
         got = np.empty(5)

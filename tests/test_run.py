@@ -25,9 +25,9 @@ from drivers.bridge import Bridge
 from drivers.process import Peer, sim_serve_argv
 from drivers.record import read_log
 from tribots.cli import main
-from tribots.controller import Controller
-from tribots.lab import CONFIGURATIONS, LAB_RUNS, SPEEDS, lab_runs, state_rows
-from tribots.runner import RunOptions, run_job
+from tribots.evaluation.lab import CONFIGURATIONS, LAB_RUNS, SPEEDS, lab_runs, state_rows
+from tribots.evaluation.run_job import RunOptions, run_job
+from tribots.runtime.controller import Controller
 
 CASES = 12
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -83,8 +83,9 @@ def test_lockstep_full_stack_gives_sensible_outcomes(lockstep_run):
 def test_full_stack_agrees_with_the_in_process_estimate_runner(lockstep_run):
     # same cases, clean sensors: the link changes nothing about the decisions
     from behaviours.config import load_config
+    from behaviours.trees import preset_defaults
     from sim import get_preset, make_cases
-    from tribots.scenario import EstimateSource, preset_defaults, run_scenarios
+    from tribots.evaluation.scenario import EstimateSource, run_scenarios
 
     d = lockstep_run[0]
     p = get_preset("delay")
@@ -137,7 +138,7 @@ def test_recorded_run_replays_without_differences(lockstep_run, capsys):
     d, log, _, _ = lockstep_run
     rec = read_log(log)
     meta = rec.header["meta"]
-    assert meta["controller"] == "tribots.controller:controller_step"
+    assert meta["controller"] == "tribots.runtime.controller:controller_step"
     assert meta["controller_args"] == d["controller_args"]
     kinds = [r["k"] for r in rec.records]
     assert kinds.count("reset") == CASES and kinds.count("cmd") > 100
@@ -329,7 +330,7 @@ def test_record_refuses_to_overwrite(tmp_path, capsys):
 def test_truth_at_command_time_is_the_state_when_the_command_acts():
     from sim import Episode, get_preset, make_cases
     from sim.truth import world_state_from_row
-    from tribots.scenario import CommandTimeTruthSource
+    from tribots.evaluation.scenario import CommandTimeTruthSource
 
     src = CommandTimeTruthSource()
     for name, ahead in (("delay", 3), ("lattice", 0)):

@@ -1,8 +1,9 @@
 """The scenario runner on the world model's estimate: behaviours run on what the filters make
 of the simulator's sensor frames, and score next to the truth."""
 
+from behaviours.trees import catch_alone
 from sim import get_preset
-from tribots.scenario import EstimateSource, TruthSource, catch_alone, run_scenarios
+from tribots.evaluation.scenario import EstimateSource, TruthSource, run_scenarios
 
 
 def _score(preset_name, source, compensated, cases=60):

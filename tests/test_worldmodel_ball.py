@@ -134,7 +134,7 @@ def test_converges_on_a_rolling_ball():
 
 
 def test_detection_noise_grows_with_distance():
-    from tribots.types import SensorFrame
+    from tribots.core.types import SensorFrame
     from worldmodel import WorldModel
 
     cfg = WorldModelConfig()

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand, SensorFrame
 from worldmodel import WorldModel, WorldModelConfig
 
 NAN, INF = math.nan, math.inf

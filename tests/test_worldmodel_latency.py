@@ -13,9 +13,9 @@ import pytest
 
 from sim import Episode, get_preset, make_cases, make_policy
 from sim.sensors import SensorModel, sense
-from tribots.model import wrap_angle
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
-from tribots.types import DriveCommand, SensorFrame
+from tribots.core.model import wrap_angle
+from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
+from tribots.core.types import DriveCommand, SensorFrame
 from worldmodel import WorldModel, WorldModelConfig
 
 AT_REST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))

@@ -1,7 +1,7 @@
 """The compiled robot motion and robot filter against the Python they replaced.
 
 ``propagate`` (and the robot filter's closed forms) used to be plain Python; they are numba
-kernels now, on the reference model's shared motion law (``tribots.model.motion_dt``). The
+kernels now, on the reference model's shared motion law (``tribots.core.model.motion_dt``). The
 old code is kept here, verbatim but for its inputs, as the reference: on random inputs the
 two agree to 1e-9. The reference model's PHYSICS_DT functions must be bit for bit what they
 were, now that they call their dt variants.
@@ -13,7 +13,7 @@ from bisect import bisect_right
 import numpy as np
 import pytest
 
-from tribots.model import (
+from tribots.core.model import (
     BALL_DECEL,
     PHYSICS_DT,
     ball_roll_step,
@@ -25,7 +25,7 @@ from tribots.model import (
     robot_velocity_step_dt,
     wrap_angle,
 )
-from tribots.types import DriveCommand
+from tribots.core.types import DriveCommand
 from worldmodel import CommandLog, RobotFilter, WorldModelConfig
 from worldmodel.robot import propagate
 

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from tribots.model import wrap_angle
-from tribots.types import DriveCommand
+from tribots.core.model import wrap_angle
+from tribots.core.types import DriveCommand
 from worldmodel import CommandLog, RobotFilter, WorldModelConfig
 from worldmodel.robot import propagate
 

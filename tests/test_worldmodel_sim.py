@@ -9,8 +9,21 @@ import pytest
 from sim import PRESETS, Episode, get_preset, make_cases, make_policy
 from sim.sensors import NoiseModel, SensorModel, observation_time, sense
 from sim.truth import world_state_from_row
-from tribots.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY, STATE_SIZE
-from tribots.types import DriveCommand
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
+from tribots.core.types import DriveCommand
 from worldmodel import WorldModel, WorldModelConfig
 
 

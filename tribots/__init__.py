@@ -1,6 +1,6 @@
 """Tribots: a behaviour-based controller for a holonomic RoboCup middle-size robot.
 
-The reference model of robot, ball and contact lives in :mod:`tribots.model`; the simulator
+The reference model of robot, ball and contact lives in :mod:`tribots.core.model`; the simulator
 that implements it is the :mod:`sim` package; the command line is :mod:`tribots.cli`.
 """
 

@@ -1,14 +1,14 @@
 """The world model's settings: sensor noise it assumes, the delays it compensates, track rules.
 
 The defaults match the simulator's noisy sensors (``sim.sensors.NoiseModel``) and the
-reference model (``tribots.model``); a real robot overrides the noise figures it measured.
+reference model (``tribots.core.model``); a real robot overrides the noise figures it measured.
 """
 
 import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
-from tribots.model import A_MAX, BALL_DECEL, CYCLE_DT, PHYSICS_DT
+from tribots.core.model import A_MAX, BALL_DECEL, CYCLE_DT, PHYSICS_DT
 
 
 class DelaysLike(Protocol):

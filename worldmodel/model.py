@@ -14,7 +14,7 @@ in ``WorldState.info``.
 
 import math
 
-from tribots.types import BallState, DriveCommand, RobotState, SensorFrame, WorldState
+from tribots.core.types import BallState, DriveCommand, RobotState, SensorFrame, WorldState
 from worldmodel.ball import CONFIRMED, BallFilter
 from worldmodel.config import WorldModelConfig
 from worldmodel.robot import CommandLog, RobotFilter

@@ -7,7 +7,7 @@ the covariance. So the filter is written out in closed form per axis on plain fl
 2x2 matrices numpy's per-call cost is several times the arithmetic, and the whole update
 must stay well inside its budget.
 
-The mean moves with the reference model's motion law (:func:`tribots.model.motion_dt`, the
+The mean moves with the reference model's motion law (:func:`tribots.core.model.motion_dt`, the
 simulator's step for any step length): the commanded acceleration (clipped to ``a_max``,
 speed clipped to ``v_max``), integrated in steps of at most ``max_step`` as the simulator
 does, and, in the forward prediction to command time, the orientation controller turning the
@@ -24,8 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.model import motion_dt, robot_velocity_step_dt, wrap_angle
-from tribots.types import DriveCommand
+from tribots.core.model import motion_dt, robot_velocity_step_dt, wrap_angle
+from tribots.core.types import DriveCommand
 from worldmodel.config import WorldModelConfig
 
 Ball = tuple[float, float, float, float]
@@ -270,7 +270,7 @@ def propagate(
 ) -> list[float]:
     """Robot state ``[x, y, heading, vx, vy, omega]`` moved from ``t0`` to ``t1``.
 
-    The reference model's motion law (:func:`tribots.model.motion_dt`): per step velocity,
+    The reference model's motion law (:func:`tribots.core.model.motion_dt`): per step velocity,
     position, then the heading aimed at the ball's position before it moves, the ball rolling
     on. Steps are at most ``max_step`` long, evenly cut between command changes. Braking takes
     the speed down by ``a_max`` towards rest, never past it. Without a ball the heading keeps

@@ -1,0 +1,71 @@
+"""The ``tribots`` command line: one argparse subcommand per job, each with ``--json``.
+
+Subcommands print a short readable summary by default and one JSON object with ``--json``.
+Errors a user can fix (an unknown preset, a bad file) end with exit code 2 and one line on
+stderr, never a traceback.
+
+One module per subcommand lives in this package; each has ``register(sub)`` and a
+``run(args)``. A new subcommand is a new module here and one entry in ``COMMANDS``.
+Benchmarks register in :mod:`tribots.cli.bench`.
+"""
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from tribots.cli.common import UsageError
+
+__all__ = ["COMMANDS", "UsageError", "build_parser", "main"]
+
+COMMANDS = (
+    "run",
+    "eval",
+    "train",
+    "experiment",
+    "bench",
+    "presets",
+    "sim",
+    "keys",
+    "conformance",
+    "replay",
+    "tree",
+    "behaviours",
+    "scenario",
+)
+"""The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from tribots import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="tribots",
+        description="Tribots: behaviour-based controller for a holonomic RoboCup robot, "
+        "with a ball intercept learned by Q-learning in simulation.",
+    )
+    parser.add_argument("--version", action="version", version=f"tribots {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"tribots.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except UsageError as e:
+        print(f"tribots {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"tribots {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # the reader went away (e.g. piped into head); nothing left to say
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

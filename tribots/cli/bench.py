@@ -1,0 +1,41 @@
+"""``tribots bench TARGET``: run one benchmark and print its figures.
+
+Each benchmark is a function returning a flat dict of figures; a package adds one by adding
+an entry to ``BENCHES`` (a name and the dotted path of the function, imported when run).
+"""
+
+import argparse
+import importlib
+
+from tribots.cli.common import add_command, emit
+
+BENCHES: dict[str, tuple[str, str]] = {
+    "sim": ("tribots.benchmarks.sim", "bench_sim"),
+    "train": ("tribots.benchmarks.train", "bench_train"),
+    "link": ("tribots.benchmarks.link", "bench_link"),
+    "worldmodel": ("tribots.benchmarks.worldmodel", "bench_worldmodel"),
+    "tree": ("tribots.benchmarks.tree", "bench_tree"),
+    "loop": ("tribots.benchmarks.loop", "bench_loop"),
+}
+"""name -> (module, function); the function takes no arguments and returns a dict."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = add_command(sub, "bench", "run a benchmark and print its figures", run)
+    p.add_argument("target", choices=sorted(BENCHES), help="what to measure")
+
+
+def run(args: argparse.Namespace) -> int:
+    module, func = BENCHES[args.target]
+    result = {"bench": args.target, **getattr(importlib.import_module(module), func)()}
+    text = "\n".join(f"{k}: {_fmt_value(v)}" for k, v in result.items())
+    emit(args, result, text)
+    return 0
+
+
+def _fmt_value(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:,.0f}" if abs(v) >= 1000 else f"{v:.4g}"
+    if isinstance(v, list):
+        return ", ".join(_fmt_value(x) for x in v)
+    return str(v)

@@ -1,0 +1,75 @@
+"""What every subcommand shares: the usage error, output, and argument lookups."""
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+
+import numpy as np
+
+from tribots.core.report import finite
+
+
+class UsageError(Exception):
+    """A mistake in what the user asked for; reported as one line, exit code 2."""
+
+
+def add_command(
+    sub: argparse._SubParsersAction, name: str, help_: str, fn: Callable[[argparse.Namespace], int]
+) -> argparse.ArgumentParser:
+    """A subcommand parser with the ``--json`` flag every subcommand has."""
+    p = sub.add_parser(name, help=help_, description=help_)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(fn=fn)
+    return p
+
+
+def emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    """Print ``data`` as JSON with ``--json``, else the readable ``text``."""
+    if args.json:
+        print(json.dumps(finite(data), indent=2, default=_json_default))
+    else:
+        print(text)
+
+
+def _json_default(o: object) -> object:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def preset_arg(name: str):
+    """The preset called ``name``, or a usage error that lists the known ones."""
+    from sim import get_preset
+
+    try:
+        return get_preset(name)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
+def policy_arg(spec: str):
+    """(policy, preset it was trained on or None) for a ``--policy`` name or file."""
+    from tribots.learning.policies import PolicyFileError, PolicyNotFound, load_policy
+
+    try:
+        return load_policy(spec)
+    except (PolicyNotFound, PolicyFileError) as e:
+        raise UsageError(str(e)) from None
+
+
+def preset_names() -> str:
+    from sim import PRESETS
+
+    return ", ".join(PRESETS)
+
+
+def progress_line(line: str) -> None:
+    """Overwrite one status line on stderr (a plain line per update when not a terminal)."""
+    if sys.stderr.isatty():
+        sys.stderr.write("\r" + line + "\033[K")
+    else:
+        sys.stderr.write(line + "\n")
+    sys.stderr.flush()

@@ -1,0 +1,60 @@
+"""``tribots eval``: score a policy on the seeded test set of a preset."""
+
+import argparse
+import sys
+
+from tribots.cli.common import (
+    UsageError,
+    add_command,
+    emit,
+    policy_arg,
+    preset_arg,
+    preset_names,
+)
+from tribots.core.report import pct, seconds
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from sim.cases import DEFAULT_TEST_SEED
+
+    p = add_command(sub, "eval", "score a policy on the seeded test set of a preset", run)
+    p.add_argument("--policy", required=True, help="policy name (naive, catch) or policy file")
+    p.add_argument(
+        "--preset", help=f"one of {preset_names()} (default: the policy's, else lattice)"
+    )
+    p.add_argument("--cases", type=int, default=50_000, help="test cases (default: 50000)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=DEFAULT_TEST_SEED,
+        help=f"seed of the test set (default: {DEFAULT_TEST_SEED}, the standard test set)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from sim import score_policy
+
+    policy, trained_on = policy_arg(args.policy)
+    preset = preset_arg(args.preset or trained_on or "lattice")
+    if trained_on and trained_on != preset.name:
+        print(
+            f"note: {args.policy} was trained on preset {trained_on}, scoring it on {preset.name}",
+            file=sys.stderr,
+        )
+    if args.cases <= 0:
+        raise UsageError(f"--cases must be positive, got {args.cases}")
+    s = score_policy(policy, preset, args.cases, args.seed)
+    lo, hi = s.intercept_ci95
+    clo, chi = s.contact_ci95
+    tlo, thi = s.mean_time_ci95
+    text = (
+        f"policy {s.policy} on preset {s.preset}: {s.cases} cases (seed {s.seed}), "
+        f"scored in {s.seconds:.2f} s\n"
+        f"  intercept  {pct(s.intercept)}  [{pct(lo)}, {pct(hi)}]  ({s.intercepts} cases)\n"
+        f"  contact    {pct(s.contact)}  [{pct(clo)}, {pct(chi)}]  "
+        f"({s.bumps} touches that were not intercepts)\n"
+        f"  mean time to intercept  {seconds(s.mean_time)}  [{seconds(tlo)}, {seconds(thi)}]\n"
+        f"  timeouts   {s.timeouts}"
+    )
+    emit(args, s.to_dict(), text)
+    return 0

@@ -1,0 +1,78 @@
+"""``tribots replay LOG``: re-run a controller over a recorded link log; report what differs."""
+
+import argparse
+
+from tribots.cli.common import UsageError, add_command, emit
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "replay",
+        "re-run a controller over the frames of a link log and report every command that differs",
+        run,
+    )
+    p.add_argument("log", metavar="LOG", help="a log written with --record")
+    p.add_argument(
+        "--controller",
+        metavar="MODULE:FACTORY",
+        help="factory of the controller step (frame -> command), called with no arguments "
+        "(default: the one named in the log's header, with the arguments recorded there)",
+    )
+    p.add_argument(
+        "--tol", type=float, default=0.0, help="largest difference that counts as equal (0)"
+    )
+    p.add_argument(
+        "--show", type=int, default=20, help="differences listed in the summary (default 20)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from drivers.record import LogError, read_log
+    from drivers.replay import load_step_factory, replay
+
+    if args.tol < 0:
+        raise UsageError(f"--tol must be >= 0, got {args.tol}")
+    try:
+        header = read_log(args.log).header
+    except (OSError, LogError) as e:
+        raise UsageError(str(e)) from None
+    meta = header.get("meta") or {}
+    spec = args.controller or meta.get("controller")
+    if not spec:
+        raise UsageError("the log names no controller; pass --controller MODULE:FACTORY")
+    # a log written by `tribots run` also records how its controller was made
+    kwargs = meta.get("controller_args") if not args.controller else None
+    try:
+        factory = load_step_factory(spec)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    try:
+        step = factory(**kwargs) if isinstance(kwargs, dict) else factory()
+    except (ValueError, TypeError, OSError) as e:
+        raise UsageError(f"cannot make the controller {spec}: {e}") from None
+    rep = replay(args.log, step, tol=args.tol)
+    data = {"log": args.log, "controller": spec, "tol": args.tol, **rep.as_dict()}
+    lines = [
+        f"replayed {rep.frames} frames of {args.log} through {spec}: {rep.compared} commands "
+        f"compared, {len(rep.differences)} differ"
+        + (f", {rep.stale_commands} stale-link brakes not compared" if rep.stale_commands else "")
+    ]
+    if rep.problem:
+        lines.append(f"  note: {rep.problem}")
+    for d in rep.differences[: args.show]:
+        rec = d.recorded
+        r = d.replayed
+        was = "nothing" if rec is None else _cmd(rec)
+        lines.append(f"  frame {d.frame_seq}: recorded {was}, replayed {_cmd(r)}")
+    if len(rep.differences) > args.show:
+        lines.append(f"  ... and {len(rep.differences) - args.show} more (all with --json)")
+    emit(args, data, "\n".join(lines))
+    return 1 if rep.differences else 0
+
+
+def _cmd(c) -> str:
+    if c.brake:
+        return "brake"
+    face = "" if c.face is None else f" facing ({c.face[0]:.3f}, {c.face[1]:.3f})"
+    return f"a = ({c.ax:.4f}, {c.ay:.4f}){face}"

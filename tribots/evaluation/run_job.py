@@ -1,0 +1,372 @@
+"""``tribots run``: the whole controller (driver, world model, behaviours, driver) at 40 ms over
+the link, against a simulator it starts itself or against a robot side at an endpoint.
+
+:func:`run_job` does all of it for :class:`RunOptions`: the simulator
+(:mod:`tribots.runtime.session`), the scenario's episodes (:mod:`tribots.evaluation.hooks`),
+the loop (:mod:`tribots.runtime.loop`) on the controller (:mod:`tribots.runtime.controller`),
+optionally the same controller in-process on the true state (``truth_runs``), the robot
+stopped before anything ends, the summary, and the pictures (:mod:`tribots.evaluation.plots`).
+"""
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts, score, usage_summary
+from tribots.runtime.controller import Controller, ControllerConfig
+from tribots.runtime.loop import ControlLoop, CycleStats
+from tribots.runtime.session import (
+    Interrupted,
+    StopSignals,
+    connect,
+    server_saw_bye,
+    start_simulator,
+    stop_robot,
+)
+
+__all__ = ["DEFAULT_EPISODES", "DEFAULT_OUT", "PAPER", "RunOptions", "run_job", "truth_runs"]
+
+DEFAULT_EPISODES = 20
+"""Episodes of a default run: about a minute in real time (an episode lasts at most 3 s)."""
+DEFAULT_OUT = "tribots-run"
+FREE_RUN_S = 3600.0
+"""Longest free run against a robot unless told otherwise (stop it with Ctrl-C)."""
+
+PAPER = {
+    "lab_intercepts": 10,
+    "lab_runs": 30,
+    "delay_intercept": 0.18,
+    "delay_contact": 0.66,
+    "delay_naive_contact": 0.31,
+}
+"""The paper's figures (§4.3): the real robot in the lab, and the lattice map with delays."""
+
+
+@dataclass
+class RunOptions:
+    backend: str = "sim"
+    """``sim`` (start ``tribots sim serve``) or the endpoint of a running robot side."""
+    scenario: str = "random"
+    """``random`` (the preset's seeded test cases) or ``lab`` (:mod:`tribots.evaluation.lab`)."""
+    episodes: int | None = None
+    lockstep: bool = False
+    noisy: bool | None = None
+    record: str | None = None
+    preset: str | None = None
+    seed: int | None = None
+    tree: str | None = None
+    policy: str | None = None
+    """``learned``, ``catch``, a policy file, ``tree``; None: the scenario's default."""
+    compensate: bool = True
+    out: str | None = DEFAULT_OUT
+    """Folder of the pictures; None: no pictures."""
+    curve: str | None = None
+    seconds: float | None = None
+    """Free run (a robot): stop after this long."""
+    truth: bool | None = None
+    """Also run the same controller in-process on the true state (default: lab only)."""
+
+    def resolved(self) -> "RunOptions":
+        from sim.cases import DEFAULT_TEST_SEED
+        from tribots.evaluation.lab import LAB_PRESET, LAB_RUNS
+
+        lab = self.scenario == "lab"
+        o = RunOptions(**self.__dict__)
+        o.preset = o.preset or (LAB_PRESET if lab else "lattice")
+        o.noisy = lab if o.noisy is None else o.noisy
+        o.episodes = o.episodes or (LAB_RUNS if lab else DEFAULT_EPISODES)
+        o.policy = o.policy or ("learned" if lab else "tree")
+        o.truth = lab if o.truth is None else o.truth
+        o.seed = DEFAULT_TEST_SEED if o.seed is None else o.seed
+        return o
+
+
+def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerConfig:
+    policy = None if o.policy == "tree" else o.policy
+    if policy not in (None, "learned", "catch"):
+        policy = str(Path(policy).expanduser().resolve())
+    tree = str(Path(o.tree).expanduser().resolve()) if o.tree else None
+    src = sim_info if sim_info is not None else preset
+    return ControllerConfig.from_sim(src, compensate=o.compensate, tree=tree, policy=policy)
+
+
+def warm_up(config: ControllerConfig, preset: Any, episodes: int = 4) -> float:
+    """Run a throwaway controller of ``config`` over a few in-process episodes, so that every
+    compiled kernel it uses is loaded (or, on a fresh clone, compiled) before the first real
+    cycle, not in it. Returns the seconds it took."""
+    from behaviours.base import drive_acceleration
+    from sim.batch import Episode
+    from sim.cases import make_cases
+    from sim.sensors import SensorModel, observation_time
+
+    t = time.monotonic()
+    c = Controller(config)
+    sensors = SensorModel(False)
+    for row in make_cases(preset, episodes, 7):
+        c.reset()
+        ep = Episode(preset, row)
+        while not ep.done:
+            f = sensors.frame(ep.observe(), observation_time(ep))
+            world = c.update(f)
+            cmd = c.decide(world)
+            c.issued(cmd, world)
+            ep.step(*drive_acceleration(cmd, world.robot.vx, world.robot.vy))
+    return time.monotonic() - t
+
+
+def truth_runs(
+    config: ControllerConfig, preset: Any, rows: np.ndarray, check: Callable[[], None]
+) -> dict[str, dict]:
+    """The same controller in-process on the true state, on the same initial states: as the
+    simulator shows it to a controller (40 ms old on ``delay``; behaviours predict through
+    their own delays where they can) and at the time the command acts (perfect sensing and
+    compensation)."""
+    from tribots.evaluation.scenario import CommandTimeTruthSource, TruthSource, run_scenarios
+
+    def progress(_line: str) -> None:
+        check()
+
+    out = {}
+    for key, source, own in (
+        ("truth", TruthSource, True),
+        ("truth_at_command_time", CommandTimeTruthSource, False),
+    ):
+        r = run_scenarios(
+            lambda own=own: config.build_tree(own_delays=own),
+            preset,
+            rows,
+            source=source,
+            name=key,
+            progress=progress,
+        )
+        out[key] = {
+            "source": r.source,
+            **score(r.outcomes, [math.nan] * len(r.outcomes)),
+            "mean_time": r.mean_time,
+            "usage": r.usage,
+            "outcomes": r.outcomes,
+            "seconds": r.seconds,
+        }
+    return out
+
+
+def run_job(
+    opts: RunOptions,
+    *,
+    say: Callable[[str], None] = print,
+    on_server: Callable[[Any], None] | None = None,
+    on_episode: Callable[[dict], None] | None = None,
+) -> dict[str, Any]:
+    """Run the job; the result as a dict (``tribots run --json``). ``say`` gets the live
+    lines; ``on_server`` the simulator's process handle (tests)."""
+    from sim.presets import get_preset
+
+    t_job = time.monotonic()
+    o = opts.resolved()
+    preset = get_preset(o.preset)
+    sim_backend = o.backend == "sim"
+    data: dict[str, Any] = {
+        "backend": o.backend,
+        "scenario": o.scenario,
+        "preset": preset.name,
+        "noisy": o.noisy,
+        "seed": o.seed,
+        "compensation": o.compensate,
+        "interrupted": False,
+    }
+    stats = CycleStats()
+    peer = None
+    driver = None
+    hook: Any = None
+    stopped: dict[str, bool] = {}
+    with StopSignals() as stop:
+        try:
+            starts, rows = make_starts(o.scenario, preset, o.episodes, o.seed)
+            # load (on a fresh clone: compile) every kernel before the link is open
+            t = warm_up(controller_config(o, None, preset), preset)
+            if t > 2.0:
+                say(f"controller: compiled its kernels in {t:.1f} s (cached from now on)")
+            stop.check()
+            if sim_backend:
+                t = time.monotonic()
+                peer = start_simulator(
+                    preset.name, lockstep=o.lockstep, noisy=bool(o.noisy), seed=o.seed
+                )
+                if on_server is not None:
+                    on_server(peer.proc)
+                endpoint = peer.endpoint
+                say(
+                    f"simulator: tribots sim serve (pid {peer.proc.pid}) on {endpoint}, "
+                    f"preset {preset.name}, {'noisy' if o.noisy else 'clean'} sensors, "
+                    f"{'lockstep' if o.lockstep else 'real time'} "
+                    f"(started in {time.monotonic() - t:.1f} s)"
+                )
+                data["server_pid"] = peer.proc.pid
+            else:
+                endpoint = o.backend
+            data["endpoint"] = endpoint
+            stop.check()
+            driver, first = connect(endpoint, curve_dir=o.curve, stop=stop)
+            w = driver.welcome
+            data["robot_side"] = {"name": w.name, "kind": w.kind, "mode": w.mode}
+            if w.sim is not None and opts.preset and w.sim.preset != preset.name:
+                raise ValueError(
+                    f"the simulator at {endpoint} runs preset {w.sim.preset}, not {preset.name}"
+                )
+            if w.sim is not None:
+                preset = get_preset(w.sim.preset)
+                data["preset"] = preset.name
+                data["noisy"] = w.sim.noisy
+            config = controller_config(o, w.sim, preset)
+            data["controller"] = config.describe()
+            data["controller_args"] = config.as_args()
+            if o.record:
+                driver.recorder = _recorder(o.record, driver, config, o)
+            controller = Controller(config)
+            lockstep = w.mode == "lockstep"
+            episodes = "reset" in w.capabilities
+            if episodes and o.truth:
+                t = time.monotonic()
+                data["truth_runs"] = truth_runs(config, preset, rows, stop.check)
+                data["truth_runs_seconds"] = time.monotonic() - t
+            if episodes:
+                say(
+                    f"controller: {config.describe()}; {len(starts)} "
+                    f"{'lab runs' if o.scenario == 'lab' else 'episodes'} of {o.scenario}"
+                    + (f" (seed {o.seed})" if o.scenario == "random" else "")
+                )
+                truth_out = (data.get("truth_runs") or {}).get("truth_at_command_time", {})
+                n = len(starts)
+
+                def line(r: dict) -> None:
+                    tr = truth_out.get("outcomes")
+                    extra = f"  [truth: {tr[r['index']]}]" if tr else ""
+                    say(_episode_line(r, n) + extra)
+                    if on_episode is not None:
+                        on_episode(r)
+
+                max_cycles = math.ceil(preset.max_time / 0.04) + 25
+                hook = ScenarioHook(driver, starts, max_cycles=max_cycles, on_episode=line)
+                max_s = len(starts) * (preset.max_time + 2.0) + 30.0
+            else:
+                say(f"controller: {config.describe()}; free run on {w.name} (Ctrl-C to stop)")
+                hook = FreeRunHook()
+                max_s = o.seconds or FREE_RUN_S
+            loop = ControlLoop(
+                driver,
+                controller,
+                hook=hook,
+                lockstep=lockstep,
+                silence_limit=5.0 if w.kind == "sim" else None,
+            )
+            try:
+                loop.run(first_frame=first, max_seconds=max_s, stop=stop)
+            finally:
+                stats = loop.stats
+                hook.idle()
+            data["interrupted"] = stop.requested
+        except (KeyboardInterrupt, Interrupted):
+            data["interrupted"] = True
+        finally:
+            try:
+                if driver is not None:
+                    stopped = stop_robot(driver)
+            finally:  # even if a second Ctrl-C cuts the stop short
+                if peer is not None:
+                    peer.stop()
+                    stopped["server_saw_bye"] = server_saw_bye(peer)
+                    stopped["server_exit_code"] = peer.proc.returncode
+    data["robot_stopped"] = stopped
+    if driver is not None:
+        data["link"] = {
+            k: v for k, v in driver.stats().items() if k in ("frames", "superseded", "commands",
+                                                              "reconnects", "stale_events")
+        }  # fmt: skip
+    data["timing"] = stats.summary()
+    data.update(_results(hook))
+    data["seconds"] = time.monotonic() - t_job
+    if o.record:
+        data["record"] = o.record
+    if o.out and hook is not None:
+        data["pictures"] = _pictures(o, data, hook, stats)
+    return data
+
+
+def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -> Any:
+    """A log for ``tribots replay``: its header names the controller and how it was made."""
+    from drivers import protocol as P
+    from drivers.record import Recorder
+    from tribots.runtime.controller import STEP_FACTORY
+
+    meta = {
+        "controller": STEP_FACTORY,
+        "controller_args": config.as_args(),
+        "endpoint": driver.endpoint,
+        "robot_side": driver.welcome.name,
+        "scenario": o.scenario,
+    }
+    rec = Recorder(path, meta)
+    rec.record("welcome", P.to_wire(driver.welcome, driver.version))
+    return rec
+
+
+def _results(hook: Any) -> dict[str, Any]:
+    if isinstance(hook, ScenarioHook):
+        res = hook.results
+        out = score([r["outcome"] for r in res], [r["time"] for r in res])
+        out["episodes_planned"] = len(hook.starts)
+        out["usage"] = usage_summary(res)
+        out["episode_results"] = [{k: v for k, v in r.items() if k != "_names"} for r in res]
+        return out
+    if isinstance(hook, FreeRunHook):
+        u = hook.ep.usage
+        total = sum(u.values())
+        return {
+            "free_run": True,
+            "usage": {
+                "share_of_ticks": {k: v / total for k, v in u.most_common()} if total else {}
+            },
+        }
+    return {}
+
+
+def _episode_line(r: dict, n: int) -> str:
+    use = r["usage"]
+    total = sum(use.values()) or 1
+    top = ", ".join(f"{k} {100 * v / total:.0f}%" for k, v in list(use.items())[:3])
+    w = len(str(n))
+    return (
+        f"  {r['index'] + 1:>{w}}/{n}  {r['label']:<22} -> {r['outcome']:<9} "
+        f"{r['time']:5.2f} s   {top}"
+    )
+
+
+def _pictures(o: RunOptions, data: dict, hook: Any, stats: CycleStats) -> dict[str, str]:
+    from tribots.evaluation.plots import plot_timing, plot_trajectories
+
+    out = Path(o.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, str] = {}
+    if isinstance(hook, ScenarioHook):
+        res, tracks = hook.results, hook.tracks
+    else:
+        e = hook.ep
+        res = [{"index": 0, "label": "free run", "outcome": "", "time": math.nan,
+                "usage": dict(e.usage), "_names": e.names}]  # fmt: skip
+        tracks = [np.asarray(e.track, dtype=float).reshape(-1, 5)]
+    if res:
+        title = f"tribots run: {data.get('controller', '')}, {data['preset']}"
+        source = "true positions" if hook.truth_seen else "world-model estimates"
+        files["trajectories"] = str(
+            plot_trajectories(res, tracks, out / "trajectories.png", title, source)
+        )
+    if stats.timed:
+        files["timing"] = str(
+            plot_timing(stats, out / "timing.png", f"tribots run: {stats.timed} timed cycles")
+        )
+    return files

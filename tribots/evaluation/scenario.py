@@ -1,0 +1,299 @@
+"""The scenario runner: a behaviour tree against the single-episode simulator.
+
+Each control cycle: the *world source* turns the episode into the ``WorldState`` the tree
+sees, the tree decides (``root.command``), is told what was sent (``root.sent``), and the
+command's acceleration (:func:`behaviours.base.drive_acceleration`) drives the episode for one
+cycle. No network, no filters: for tests, and to compare trees on the same test cases.
+
+The world source is pluggable (:class:`WorldSource`). :class:`TruthSource` gives the truth
+(``sim.truth.world_state_from_row``) of what a controller may see: ``Episode.observe()``, as
+old as the preset's observation delay, as the batch scorer gives its policies; so a tree of
+``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
+gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or not)
+and predicted to the time the command takes effect; trees then run with no delays of their
+own (:func:`preset_defaults` with ``compensated=True``), as the world model compensates.
+
+A tree is built afresh for each episode (``make_tree``), so that no state carries over.
+"""
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from behaviours.base import Behaviour, drive_acceleration
+from sim.batch import Episode
+from sim.cases import DEFAULT_TEST_SEED, make_cases
+from sim.presets import Preset
+from sim.scoring import outcome_figures
+from sim.truth import world_state_from_row
+from tribots.core.model import CYCLE_DT
+from tribots.core.types import DriveCommand, WorldState
+
+__all__ = [
+    "CommandTimeTruthSource",
+    "EpisodeResult",
+    "EstimateSource",
+    "ScenarioResult",
+    "TruthSource",
+    "WorldSource",
+    "run_episode",
+    "run_scenarios",
+]
+
+FORCED_STOP = "(stop)"
+"""Usage key of the ticks where no option was invocable and the root commanded a stop."""
+
+
+class WorldSource(Protocol):
+    """Turns the simulated episode into what the behaviours see, one cycle at a time."""
+
+    name: str
+
+    def reset(self, episode: Episode) -> None:
+        """A new episode starts."""
+
+    def world(self, episode: Episode) -> WorldState:
+        """The world state for the decision at the start of the current cycle."""
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        """The command sent this cycle, and the acceleration it was turned into."""
+
+
+class EstimateSource:
+    """The world model's estimate from the simulator's sensor frames, as on the robot.
+
+    Each episode gets a fresh :class:`worldmodel.WorldModel` set up with the preset's delays
+    and a sensor model seeded from ``seed`` and the episode's number, so a run is repeatable.
+    """
+
+    name = "estimate"
+
+    def __init__(self, noisy: bool = True, seed: int = 0) -> None:
+        self.noisy = noisy
+        self.seed = seed
+        self._episodes = 0
+        self._t_now = 0.0
+
+    def reset(self, episode: Episode) -> None:
+        from sim.sensors import SensorModel
+        from worldmodel import WorldModel, WorldModelConfig
+
+        self.model = WorldModel(WorldModelConfig.for_preset(episode.preset))
+        self.sensors = SensorModel(self.noisy, seed=self.seed * 1_000_003 + self._episodes)
+        self._episodes += 1
+
+    def world(self, episode: Episode) -> WorldState:
+        from sim.sensors import sense
+
+        frame = sense(episode, self.sensors)
+        if frame is not None:
+            self.model.observe(frame)
+        self._t_now = episode.cycle * CYCLE_DT
+        return self.model.estimate(self._t_now)
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        # the model predicts through what the drive will really do, not the request
+        self.model.command_issued(DriveCommand(*acceleration), self._t_now)
+
+
+class CommandTimeTruthSource:
+    """The true state at the moment the command being decided takes effect: perfect sensing
+    and perfect latency compensation (the episode is copied and run on through the commands
+    in flight). Behaviours run with no delays of their own on it, as on the world model's
+    estimate; the gap between the two is what the estimation costs."""
+
+    name = "truth at command time"
+
+    def reset(self, episode: Episode) -> None:
+        pass
+
+    def world(self, episode: Episode) -> WorldState:
+        import copy
+
+        ahead = copy.deepcopy(episode)
+        for _ in range(episode.preset.command_delay_cycles):
+            if ahead.done:
+                break
+            ahead.step(0.0, 0.0)  # queued behind the commands in flight; acts later
+        t = (episode.cycle + episode.preset.command_delay_cycles) * CYCLE_DT
+        return world_state_from_row(ahead.state, t)
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        pass
+
+
+class TruthSource:
+    """The exact state a controller may see (``Episode.observe()``), as a ``WorldState``
+    stamped with the time it refers to."""
+
+    name = "truth"
+
+    def reset(self, episode: Episode) -> None:
+        pass
+
+    def world(self, episode: Episode) -> WorldState:
+        age = min(episode.cycle, episode.preset.observation_delay_cycles)
+        return world_state_from_row(episode.observe(), (episode.cycle - age) * CYCLE_DT)
+
+    def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
+        pass
+
+
+@dataclass
+class EpisodeResult:
+    outcome: str
+    """``intercept``, ``contact`` or ``timeout``."""
+    time: float
+    ticks: int
+    switches: int
+    """Ticks on which the behaviour in control changed."""
+    usage: dict[str, int]
+    """Ticks per behaviour in control (the leaf of the active path)."""
+    tick_ns: list[int] = field(default_factory=list)
+    """Wall time of each tick's decision, when timed."""
+
+
+def run_episode(
+    root: Behaviour,
+    episode: Episode,
+    source: WorldSource | None = None,
+    timed: bool = False,
+    on_tick: Callable[[WorldState, DriveCommand, Behaviour], None] | None = None,
+) -> EpisodeResult:
+    """Tick ``root`` against ``episode`` until it ends."""
+    source = source if source is not None else TruthSource()
+    source.reset(episode)
+    usage: Counter[str] = Counter()
+    switches = 0
+    last = None
+    tick_ns: list[int] = []
+    world = None
+    perf = time.perf_counter_ns
+    while not episode.done:
+        world = source.world(episode)
+        if not usage:
+            root.gain_control(world)  # the controller hands the root control ...
+        t0 = perf()
+        cmd = root.command(world)
+        root.sent(cmd, world)
+        if timed:
+            tick_ns.append(perf() - t0)
+        trace = getattr(root, "last_trace", None)
+        leaf = (trace.leaf if trace is not None else root.name) or FORCED_STOP
+        usage[leaf] += 1
+        if leaf != last and last is not None:
+            switches += 1
+        last = leaf
+        acc = drive_acceleration(cmd, world.robot.vx, world.robot.vy)
+        source.sent(cmd, acc)
+        if on_tick is not None:
+            on_tick(world, cmd, root)
+        episode.step(*acc)
+    if world is not None:
+        root.lose_control(world)  # ... and takes it back at the end
+    return EpisodeResult(
+        episode.outcome, episode.time, sum(usage.values()), switches, dict(usage), tick_ns
+    )
+
+
+@dataclass
+class ScenarioResult:
+    """A tree scored on test cases, with the spec's definitions (as ``sim.scoring``)."""
+
+    tree: str
+    preset: str
+    source: str
+    cases: int
+    seed: int
+    intercept: float
+    intercept_ci95: tuple[float, float]
+    contact: float
+    """Share of episodes with any touch (intercepts included)."""
+    contact_ci95: tuple[float, float]
+    mean_time: float
+    """Mean time to intercept over the intercepted episodes (s)."""
+    mean_time_ci95: tuple[float, float]
+    intercepts: int
+    bumps: int
+    timeouts: int
+    usage: dict[str, float]
+    """Share of all ticks each behaviour was in control."""
+    switches_per_episode: float
+    seconds: float
+    outcomes: list[str] = field(default_factory=list, repr=False)
+
+    def to_dict(self, outcomes: bool = False) -> dict:
+        d = asdict(self)
+        if not outcomes:
+            d.pop("outcomes")
+        return d
+
+
+def run_scenarios(
+    make_tree: Callable[[], Behaviour],
+    preset: Preset,
+    cases: int | np.ndarray = 1000,
+    seed: int = DEFAULT_TEST_SEED,
+    source: Callable[[], WorldSource] = TruthSource,
+    name: str = "tree",
+    progress: Callable[[str], None] | None = None,
+    timed: bool = False,
+    tick_ns: list[int] | None = None,
+) -> ScenarioResult:
+    """Score a tree (a fresh one per episode from ``make_tree``) on test cases of ``preset``:
+    ``make_cases(preset, cases, seed)``, or the given initial states."""
+    starts = make_cases(preset, cases, seed) if isinstance(cases, int) else np.asarray(cases)
+    n = len(starts)
+    if n == 0:
+        raise ValueError("no test cases")
+    t0 = time.perf_counter()
+    outcomes: list[str] = []
+    times: list[float] = []
+    usage: Counter[str] = Counter()
+    switches = 0
+    for i, start in enumerate(starts):
+        r = run_episode(
+            make_tree(), Episode(preset, start), source(), timed=timed or tick_ns is not None
+        )
+        outcomes.append(r.outcome)
+        if r.outcome == "intercept":
+            times.append(r.time)
+        usage.update(r.usage)
+        switches += r.switches
+        if tick_ns is not None:
+            tick_ns.extend(r.tick_ns)
+        if progress is not None and ((i + 1) % 100 == 0 or i + 1 == n):
+            k = outcomes.count("intercept")
+            progress(f"{name}: {i + 1}/{n} episodes, intercept {100 * k / (i + 1):.1f}%")
+    figures = outcome_figures(
+        n,
+        outcomes.count("intercept"),
+        outcomes.count("contact"),
+        outcomes.count("timeout"),
+        np.asarray(times),
+    )
+    ticks = sum(usage.values())
+    return ScenarioResult(
+        tree=name,
+        preset=preset.name,
+        source=source().name,
+        cases=n,
+        seed=seed,
+        **figures,
+        usage={k: v / ticks for k, v in usage.most_common()},
+        switches_per_episode=switches / n,
+        seconds=time.perf_counter() - t0,
+        outcomes=outcomes,
+    )
+
+
+def percentile_us(ns: Sequence[int], q: float) -> float:
+    """The ``q``-th percentile of tick times in microseconds."""
+    if not ns:
+        return math.nan
+    return float(np.percentile(np.asarray(ns, dtype=np.float64), q)) / 1e3

@@ -1,0 +1,234 @@
+"""The controller of one cycle: the world model and a behaviour tree, a frame in, a command out.
+
+:class:`Controller` is what the control loop (:mod:`tribots.runtime.loop`) drives, one phase at a
+time (``update``: the frame into the world model and the estimate for the decision;
+``decide``: the tree's command; ``issued``: the world model told what was sent), and also a
+*controller step* ``frame -> DriveCommand`` (``__call__``) as ``tribots replay`` wants one:
+:func:`controller_step` builds it from the arguments a run records in its log's header
+(``controller_args``), so a replay reproduces every command.
+
+Latency compensation is the world model's (``WorldModelConfig.for_preset``: the frames are
+``observation_delay_cycles`` old, commands act ``command_delay_cycles`` after they are sent;
+the estimate is predicted to the moment the command being decided takes effect); the
+behaviours then run without delays of their own. With ``compensate=False`` the estimate is
+the world at the last frame's time, not predicted at all.
+
+A new episode (a simulator's reset; :meth:`Controller.reset`, also done by itself when the
+frames' time goes backwards) gets a fresh world model and tree, built ahead of time by
+:meth:`Controller.prepare` outside the hot phase. The first frame after a reset is the state
+before any step (``docs/protocol.md`` section 6): the decision is made for its own time.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from behaviours.base import Behaviour, drive_acceleration
+from tribots.core.model import CYCLE_DT
+from tribots.core.types import DriveCommand, SensorFrame, WorldState
+
+__all__ = [
+    "FORCED_STOP",
+    "POLICIES",
+    "Controller",
+    "ControllerConfig",
+    "controller_step",
+]
+
+FORCED_STOP = "(stop)"
+"""Name of the ticks where no option was invocable and the root commanded a stop."""
+
+POLICIES = ("learned", "catch")
+"""Policies that can be played alone instead of a tree (besides a policy file)."""
+
+STEP_FACTORY = "tribots.runtime.controller:controller_step"
+"""What a run's log names as its controller (``tribots replay``)."""
+
+
+@dataclass(frozen=True)
+class _Delays:
+    """The duck-typed preset ``WorldModelConfig.for_preset`` reads."""
+
+    command_delay_cycles: int
+    observation_delay_cycles: int
+    v_max: float
+    max_time: float
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything that makes a controller: the robot's delays and limits, the behaviours."""
+
+    command_delay_cycles: int = 0
+    observation_delay_cycles: int = 0
+    v_max: float = 2.5
+    horizon: float = 3.0
+    """Latest meeting time the planning behaviours consider (s)."""
+    compensate: bool = True
+    """The world model predicts to command time; False: the estimate at the frame's time."""
+    tree: str | None = None
+    """Tree file (None: the shipped tree)."""
+    policy: str | None = None
+    """Play this alone instead of a tree: ``learned`` (the shipped policy), ``catch``, or a
+    policy file."""
+
+    def __post_init__(self) -> None:
+        for n in ("command_delay_cycles", "observation_delay_cycles"):
+            v = getattr(self, n)
+            if not (isinstance(v, int) and 0 <= v <= 50):
+                raise ValueError(f"{n} must be an integer between 0 and 50, got {v!r}")
+        if not (math.isfinite(self.v_max) and self.v_max > 0):
+            raise ValueError(f"v_max must be positive, got {self.v_max}")
+
+    @classmethod
+    def from_sim(cls, sim: Any, **kw: Any) -> "ControllerConfig":
+        """The settings for a simulator that stated its delays (``welcome.sim``, a preset)."""
+        return cls(
+            command_delay_cycles=int(sim.command_delay_cycles),
+            observation_delay_cycles=int(sim.observation_delay_cycles),
+            v_max=float(sim.v_max),
+            horizon=float(sim.max_time),
+            **kw,
+        )
+
+    def as_args(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`controller_step` (plain values, for a log header)."""
+        return asdict(self)
+
+    def describe(self) -> str:
+        if self.policy is None:
+            what = f"tree {self.tree}" if self.tree else "the default tree"
+        elif self.policy in POLICIES:
+            what = f"{self.policy} alone"
+        else:
+            what = f"learned alone ({self.policy})"
+        d = (self.command_delay_cycles + self.observation_delay_cycles) * CYCLE_DT
+        comp = (
+            f"predicted {d * 1e3:.0f} ms ahead"
+            if self.compensate and d
+            else "no prediction"
+            if d
+            else "no delays"
+        )
+        return f"{what} on the world model ({comp})"
+
+    def world_model_config(self) -> Any:
+        from worldmodel import WorldModelConfig
+
+        d = self._delays()
+        if self.compensate:
+            return WorldModelConfig.for_preset(d)
+        return WorldModelConfig.for_preset(d, observation_age=0.0, command_dead_time=0.0)
+
+    def _delays(self) -> _Delays:
+        return _Delays(
+            self.command_delay_cycles, self.observation_delay_cycles, self.v_max, self.horizon
+        )
+
+    def build_tree(self, own_delays: bool = False) -> Behaviour:
+        """The behaviours, without delays of their own (the world model has them, or nobody
+        does); ``own_delays``: predicting through the delays themselves, for the true state
+        as the simulator shows it (``tribots.evaluation.scenario.TruthSource``)."""
+        from behaviours.trees import catch_alone, learned_alone, preset_defaults
+
+        d: Any = self._delays()
+        comp = not own_delays
+        if self.policy is None:
+            from behaviours.config import load_config
+
+            return load_config(self.tree).build(preset_defaults(d, compensated=comp))
+        if self.policy == "catch":
+            return catch_alone(d, compensated=comp)
+        if self.policy == "learned":
+            from behaviours.learned import DEFAULT_POLICY
+
+            return learned_alone(DEFAULT_POLICY, d, compensated=comp)
+        return learned_alone(Path(self.policy), d, compensated=comp)
+
+
+class Controller:
+    """World model plus behaviour tree (module docstring)."""
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        self.config = config or ControllerConfig()
+        self._wm_config = self.config.world_model_config()
+        self._spare: tuple[Any, Behaviour] | None = None
+        self.wm, self.tree = self._build()
+        self.leaf = FORCED_STOP
+        """The behaviour in control at the last decision."""
+        self.t_now = math.nan
+        """The controller's "now" on the robot's clock at the last decision."""
+        self.episodes = 0
+        self._first_tick = True
+        self._episode_start = False
+        self._last_t = -math.inf
+
+    def _build(self) -> tuple[Any, Behaviour]:
+        from worldmodel import WorldModel
+
+        return WorldModel(self._wm_config), self.config.build_tree()
+
+    def prepare(self) -> None:
+        """Build the next episode's world model and tree now (outside the hot phase)."""
+        if self._spare is None:
+            self._spare = self._build()
+
+    def reset(self) -> None:
+        """A new episode: fresh world model and tree; the next frame is the state before any
+        step."""
+        if not self._first_tick:
+            self.tree.lose_control(self._last_world)
+        self.wm, self.tree = self._spare if self._spare is not None else self._build()
+        self._spare = None
+        self._first_tick = True
+        self._episode_start = True
+        self._last_t = -math.inf
+        self.episodes += 1
+
+    # ------------------------------------------------------------------ the phases
+
+    def update(self, frame: SensorFrame) -> WorldState:
+        """The frame into the world model; the world the decision is for."""
+        if frame.t < self._last_t:  # the robot side started again (a simulator's reset)
+            self.reset()
+        self._last_t = max(self._last_t, frame.t)
+        wm = self.wm
+        wm.observe(frame)
+        if self._episode_start:
+            t_now = wm.last_t if math.isfinite(wm.last_t) else float(frame.t)
+            self._episode_start = False
+        else:
+            t_now = wm.now()
+        self.t_now = t_now
+        return wm.estimate(t_now)
+
+    def decide(self, world: WorldState) -> DriveCommand:
+        """The tree's command in ``world``."""
+        tree = self.tree
+        if self._first_tick:
+            tree.gain_control(world)  # the controller hands the root control
+            self._first_tick = False
+        cmd = tree.command(world)
+        tree.sent(cmd, world)
+        trace = getattr(tree, "last_trace", None)
+        self.leaf = (trace.leaf if trace is not None else tree.name) or FORCED_STOP
+        self._last_world = world
+        return cmd
+
+    def issued(self, cmd: DriveCommand, world: WorldState) -> None:
+        """Tell the world model what the drive will do with the command sent."""
+        acc = drive_acceleration(cmd, world.robot.vx, world.robot.vy)
+        self.wm.command_issued(DriveCommand(*acc), self.t_now)
+
+    def __call__(self, frame: SensorFrame) -> DriveCommand:
+        """One whole cycle: a controller step for ``tribots replay``."""
+        world = self.update(frame)
+        cmd = self.decide(world)
+        self.issued(cmd, world)
+        return cmd
+
+
+def controller_step(**args: Any) -> Controller:
+    """The controller a run recorded (``ControllerConfig`` fields as keyword arguments)."""
+    return Controller(ControllerConfig(**args))

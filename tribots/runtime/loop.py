@@ -1,0 +1,529 @@
+"""The 40 ms control loop: it owns the clock and the order of a cycle, and times both.
+
+One cycle, in this order (``docs/protocol.md`` for the link, ``DESIGN.md`` for the packages):
+
+1. **receive**: the newest frame from the link (``link.poll``); an episode hook (the
+   evaluation harness, sim-only) may start a new episode here (its reset and wait for the
+   episode's first frame are timed apart, as ``harness``: not the controller's work);
+2. **worldmodel**: the frame into the world model, the estimate for the decision
+   (``controller.update``);
+3. **behaviours**: the root behaviour decides (``controller.decide``);
+4. **send**: the command to the robot (``link.send``), then the world model is told what was
+   sent (``controller.issued``, counted as world-model time).
+
+While the link is stale the behaviours do not run: a brake goes out once a cycle instead.
+
+**Real time**: cycle k starts at the absolute deadline ``t_k = t0 + k * period`` (no drift:
+nothing is added up from sleeps). A cycle that ends after the next deadline is an *overrun*:
+it is counted and the loop goes on at the first deadline still ahead, so late cycles never
+pile up. ``t0`` is locked to the robot side's frames: the loop waits for one frame, takes its
+arrival as the phase, and puts every deadline ``phase_margin`` after a frame's expected
+arrival, so that each cycle finds a fresh frame and its command reaches the robot before the
+robot's next cycle. **Lockstep** (a simulator stepping once per command): no sleeping, one
+cycle per frame, as fast as both sides go.
+
+Garbage collection: the objects of start-up are frozen (``gc.freeze``) and automatic
+collection is off while the loop runs; the young generations are collected every
+``gc_every`` cycles and everything created since start-up every ten times that, after the
+command has gone out and only when enough time is left before the next deadline (a full
+collection of the whole heap, start-up included, was measured at ~23 ms).
+
+:class:`CycleStats` keeps the timing of every cycle (per phase, wake-up lateness, period) and
+summarises it as percentiles.
+"""
+
+import gc
+import math
+import time
+from array import array
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from tribots.core.model import CYCLE_DT
+from tribots.core.types import DriveCommand, SensorFrame, WorldState
+
+__all__ = [
+    "PHASES",
+    "ControlLoop",
+    "CycleStats",
+    "Deadlines",
+    "LinkError",
+    "bare_loop",
+    "percentiles_ms",
+]
+
+PHASES = ("receive", "worldmodel", "behaviours", "send")
+"""The timed phases of a cycle, in order."""
+
+PHASE_MARGIN = 0.25
+"""Deadlines lie this fraction of a period after a frame's expected arrival."""
+
+LOCK_TIMEOUT_S = 1.0
+"""Longest wait for the frame that locks the phase."""
+
+LOCKSTEP_TIMEOUT_S = 0.5
+"""Longest wait for the answer to a command in lockstep, per cycle."""
+
+SILENCE_LIMIT_S = 5.0
+"""A simulator that answers nothing for this long is given up on (a robot is not: the link
+reconnects by itself)."""
+
+IDLE_MIN_S = 0.01
+"""Idle work (collection, preparing the next episode, printing) only with this much time
+left before the next deadline."""
+
+
+class LinkError(RuntimeError):
+    """The robot side stopped answering."""
+
+
+class Link(Protocol):
+    """What the loop needs of :class:`drivers.driver.Driver`."""
+
+    @property
+    def stale(self) -> bool: ...
+
+    def poll(self, timeout: float = 0.0) -> Any: ...
+
+    def send(self, cmd: DriveCommand, frame_seq: int = -1) -> int | None: ...
+
+
+class Controller(Protocol):
+    """What the loop needs of :class:`tribots.runtime.controller.Controller`."""
+
+    leaf: str
+
+    def update(self, frame: SensorFrame) -> WorldState: ...
+
+    def decide(self, world: WorldState) -> DriveCommand: ...
+
+    def issued(self, cmd: DriveCommand, world: WorldState) -> None: ...
+
+    def reset(self) -> None: ...
+
+    def prepare(self) -> None: ...
+
+
+class EpisodeHook(Protocol):
+    """What runs the episodes between the link and the controller
+    (``tribots.evaluation.hooks``)."""
+
+    done: bool
+
+    def on_frame(self, frame: Any) -> tuple[Any, bool]:
+        """(the frame to act on, or None to skip it; whether it starts a new episode)."""
+        ...
+
+    def after_cycle(self, frame: Any, world: WorldState, cmd: DriveCommand, leaf: str) -> None: ...
+
+    def idle(self) -> None:
+        """Work for the time between cycles (printing)."""
+        ...
+
+
+class Deadlines:
+    """Absolute deadlines ``t_k = t0 + k * period``; :meth:`advance` skips the missed ones."""
+
+    def __init__(self, period: float, t0: float) -> None:
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self.period = period
+        self.t0 = t0
+        self.k = 0
+
+    def at(self, k: int) -> float:
+        return self.t0 + k * self.period
+
+    @property
+    def next(self) -> float:
+        """The deadline of the cycle to run next."""
+        return self.at(self.k)
+
+    def advance(self, now: float) -> int:
+        """The cycle of deadline ``k`` ended at ``now``: move to the next deadline still
+        ahead. Returns how many deadlines were skipped (0 unless the cycle overran)."""
+        k = self.k + 1
+        skipped = 0
+        if self.at(k) <= now:
+            k_ahead = math.floor((now - self.t0) / self.period) + 1
+            while self.at(k_ahead) <= now:  # rounding at an exact multiple
+                k_ahead += 1
+            skipped = k_ahead - k
+            k = k_ahead
+        self.k = k
+        return skipped
+
+
+def percentiles_ms(values_s: Any, qs: tuple[float, ...] = (50, 99)) -> dict[str, float]:
+    """``{"p50": ..., "p99": ..., "max": ...}`` in milliseconds of values in seconds."""
+    a = np.asarray(values_s, dtype=np.float64)
+    if a.size == 0:
+        return {**{f"p{q:g}": math.nan for q in qs}, "max": math.nan}
+    out = {f"p{q:g}": float(np.percentile(a, q)) * 1e3 for q in qs}
+    out["max"] = float(a.max()) * 1e3
+    return out
+
+
+class CycleStats:
+    """Timing of every cycle of a loop run, and counters."""
+
+    def __init__(self, period: float = CYCLE_DT, lockstep: bool = False) -> None:
+        self.period = period
+        self.lockstep = lockstep
+        self.phase: dict[str, array] = {p: array("d") for p in PHASES}
+        self.compute = array("d")
+        """Per cycle: the sum of the phases (without receive in lockstep, where receiving
+        means waiting for the simulator's step)."""
+        self.compute_cpu = array("d")
+        """Per cycle: the thread's CPU time for the cycle (what the cycle costs, without the
+        time the machine gave to others; in lockstep without the waiting)."""
+        self.harness = array("d")
+        """Per new episode: the sim-only harness's reset and wait for the episode's first
+        frame (not the controller's work, not in ``compute``)."""
+        self.lateness = array("d")
+        """Real time: wake-up minus deadline."""
+        self.period_error = array("d")
+        """Real time: time between two wake-ups minus the deadlines' distance."""
+        self.gc = array("d")
+        self.cycles = 0
+        self.timed = 0
+        self.overruns = 0
+        """Cycles that ended after the next deadline."""
+        self.skipped_deadlines = 0
+        self.no_frame = 0
+        """Cycles without a new frame (nothing sent: the robot holds the last command)."""
+        self.skipped_frames = 0
+        """Frames the episode hook did not hand on (an ended episode's, between episodes)."""
+        self.stale_cycles = 0
+        self.brakes = 0
+        self.wall_s = 0.0
+
+    def add_cycle(
+        self, phases: tuple[float, float, float, float], cpu: float, harness: float = 0.0
+    ) -> None:
+        for name, v in zip(PHASES, phases, strict=True):
+            self.phase[name].append(v)
+        total = sum(phases[1:]) if self.lockstep else sum(phases)
+        self.compute.append(total)
+        self.compute_cpu.append(cpu)
+        if harness:
+            self.harness.append(harness)
+        self.timed += 1
+
+    def add_wake(self, lateness: float, period_error: float | None) -> None:
+        self.lateness.append(lateness)
+        if period_error is not None:
+            self.period_error.append(period_error)
+
+    def merge(self, other: "CycleStats") -> None:
+        """Add another run's figures to these (runs of one job)."""
+        for p in PHASES:
+            self.phase[p].extend(other.phase[p])
+        for name in ("compute", "compute_cpu", "harness", "lateness", "period_error", "gc"):
+            getattr(self, name).extend(getattr(other, name))
+        for name in (
+            "cycles",
+            "timed",
+            "overruns",
+            "skipped_deadlines",
+            "no_frame",
+            "skipped_frames",
+            "stale_cycles",
+            "brakes",
+            "wall_s",
+        ):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+    def jitter_ms_p99(self) -> float:
+        a = np.abs(np.asarray(self.period_error))
+        return float(np.percentile(a, 99)) * 1e3 if a.size else math.nan
+
+    def summary(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "mode": "lockstep" if self.lockstep else "realtime",
+            "period_ms": self.period * 1e3,
+            "cycles": self.cycles,
+            "timed_cycles": self.timed,
+            "overruns": self.overruns,
+            "skipped_deadlines": self.skipped_deadlines,
+            "cycles_without_frame": self.no_frame,
+            "frames_not_acted_on": self.skipped_frames,
+            "stale_cycles": self.stale_cycles,
+            "compute_ms": percentiles_ms(self.compute),
+            "compute_cpu_ms": percentiles_ms(self.compute_cpu),
+            "harness_ms": percentiles_ms(self.harness),
+            "phases_ms": {p: percentiles_ms(self.phase[p]) for p in PHASES},
+            "gc_ms": percentiles_ms(self.gc),
+            "gc_runs": len(self.gc),
+            "wall_s": self.wall_s,
+        }
+        d["compute_ms_p99"] = d["compute_ms"]["p99"]
+        d["compute_cpu_ms_p99"] = d["compute_cpu_ms"]["p99"]
+        if not self.lockstep:
+            d["lateness_ms"] = percentiles_ms(self.lateness)
+            d["jitter_ms"] = percentiles_ms(np.abs(np.asarray(self.period_error)))
+            d["jitter_ms_p99"] = self.jitter_ms_p99()
+        return d
+
+
+class ControlLoop:
+    """Runs cycles (module docstring) of ``controller`` on ``link`` until told to stop.
+
+    ``clock`` and ``sleep`` are injectable (tests run the loop on a fake clock).
+    """
+
+    def __init__(
+        self,
+        link: Link,
+        controller: Controller,
+        *,
+        hook: EpisodeHook | None = None,
+        lockstep: bool = False,
+        period: float = CYCLE_DT,
+        phase_margin: float = PHASE_MARGIN,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+        cpu_clock: Callable[[], float] = time.thread_time,
+        gc_every: int = 25,
+        manage_gc: bool = True,
+        silence_limit: float | None = SILENCE_LIMIT_S,
+        probe: bool = False,
+    ) -> None:
+        self.link = link
+        self.controller = controller
+        self.hook = hook
+        self.lockstep = lockstep
+        self.period = period
+        self.phase_margin = phase_margin * period
+        self.clock = clock
+        self.sleep = sleep
+        self.cpu_clock = cpu_clock
+        self.gc_every = gc_every
+        self.manage_gc = manage_gc
+        self.silence_limit = silence_limit
+        self.probe = probe
+        self.stats = CycleStats(period, lockstep)
+        self.probe_stats = CycleStats(period)
+        """With ``probe``: a bare sleep-until-deadline wake-up half a period after each
+        deadline, once the cycle's work is done: the machine's own jitter, measured at the
+        same moments as the loop's (``tribots bench loop``)."""
+        self._prev_probe: tuple[int, float] | None = None
+        self.deadlines: Deadlines | None = None
+        self.last_frame_seq = -1
+        self._last_brake = -math.inf
+        self._prev_wake: tuple[int, float] | None = None
+        self._silent_since: float | None = None
+
+    # ------------------------------------------------------------------ one cycle
+
+    def cycle(self, frame: Any = None, timed: bool = True) -> bool:
+        """One cycle; ``frame`` if it was already received. True if a command answered a
+        frame."""
+        clock, link, ctl, st = self.clock, self.link, self.controller, self.stats
+        st.cycles += 1
+        c0 = self.cpu_clock()
+        t0 = clock()
+        if frame is None:
+            frame = link.poll(LOCKSTEP_TIMEOUT_S if self.lockstep else 0.0)
+        if link.stale:
+            st.stale_cycles += 1
+            now = clock()
+            if now - self._last_brake >= 0.9 * self.period:
+                self._last_brake = now
+                link.send(DriveCommand.stop())
+                st.brakes += 1
+            self._check_silence(now, False)
+            return False
+        if frame is None:
+            st.no_frame += 1
+            self._check_silence(clock(), False)
+            return False
+        self._check_silence(clock(), True)
+        new = False
+        harness = 0.0
+        if self.hook is not None:
+            th = clock()
+            frame, new = self.hook.on_frame(frame)
+            if frame is None:
+                st.skipped_frames += 1
+                return False
+            if new:  # the harness started an episode: its reset is not the controller's
+                harness = clock() - th
+                ctl.reset()
+        t1 = clock()
+        world = ctl.update(frame.sensor)
+        t2 = clock()
+        cmd = ctl.decide(world)
+        t3 = clock()
+        link.send(cmd, frame.sensor.seq)
+        t4 = clock()
+        ctl.issued(cmd, world)
+        t5 = clock()
+        c1 = self.cpu_clock()
+        self.last_frame_seq = frame.sensor.seq
+        if self.hook is not None:
+            self.hook.after_cycle(frame, world, cmd, ctl.leaf)
+        if timed:
+            st.add_cycle(
+                (t1 - t0 - harness, (t2 - t1) + (t5 - t4), t3 - t2, t4 - t3), c1 - c0, harness
+            )
+        return True
+
+    def _check_silence(self, now: float, answered: bool) -> None:
+        """A peer that has sent no frame for ``silence_limit`` is given up on."""
+        if answered or self.silence_limit is None:
+            self._silent_since = None
+            return
+        if self._silent_since is None:
+            self._silent_since = now
+        elif now - self._silent_since > self.silence_limit:
+            raise LinkError(f"no frame from the robot side for {self.silence_limit:g} s")
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(
+        self,
+        *,
+        first_frame: Any = None,
+        max_cycles: int = 10**9,
+        max_seconds: float = 3600.0,
+        stop: Callable[[], bool] = lambda: False,
+    ) -> CycleStats:
+        """Run until ``stop()``, the hook is done, ``max_cycles`` or ``max_seconds``.
+
+        ``first_frame``: a frame already received (answered at once, untimed). In real time
+        the next frame locks the phase (also untimed); the deadlines follow it.
+        """
+        was_enabled = gc.isenabled()
+        if self.manage_gc:
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+        t_start = self.clock()
+        try:
+            self._run(first_frame, max_cycles, t_start + max_seconds, stop)
+        finally:
+            self.stats.wall_s += self.clock() - t_start
+            if self.manage_gc:
+                gc.unfreeze()
+                if was_enabled:
+                    gc.enable()
+        return self.stats
+
+    def _done(self, stop: Callable[[], bool]) -> bool:
+        return stop() or (self.hook is not None and self.hook.done)
+
+    def _run(self, first: Any, max_cycles: int, t_end: float, stop: Callable[[], bool]) -> None:
+        clock, st = self.clock, self.stats
+        n = 0
+        if first is not None and not self._done(stop):
+            self.cycle(first, timed=False)
+            n += 1
+        if not self.lockstep and not self._done(stop):
+            frame = self._wait_for_frame(min(t_end, clock() + LOCK_TIMEOUT_S), stop)
+            if frame is None:
+                if self._done(stop):
+                    return
+                raise LinkError(f"no frame from the robot side within {LOCK_TIMEOUT_S:g} s")
+            t_arrival = clock()
+            self.cycle(frame, timed=False)
+            n += 1
+            self.deadlines = Deadlines(self.period, t_arrival + self.period + self.phase_margin)
+        while n < max_cycles and not self._done(stop) and clock() < t_end:
+            dl = self.deadlines
+            if dl is not None:
+                wake = self._sleep_until(dl.next)
+                prev = self._prev_wake
+                err = None
+                if prev is not None:
+                    err = (wake - prev[1]) - (dl.k - prev[0]) * self.period
+                st.add_wake(wake - dl.next, err)
+                self._prev_wake = (dl.k, wake)
+            self.cycle()
+            n += 1
+            if dl is not None:
+                skipped = dl.advance(clock())
+                if skipped:
+                    st.overruns += 1
+                    st.skipped_deadlines += skipped
+                    self._prev_wake = None  # the next period is not a regular one
+                if dl.next - clock() >= IDLE_MIN_S:
+                    self._idle(n)
+                if self.probe:
+                    self._probe(dl)
+            else:
+                self._idle(n)
+
+    def _probe(self, dl: Deadlines) -> None:
+        t = dl.next - 0.5 * self.period
+        if self.clock() >= t:  # the cycle ran past the probe's deadline: none this time
+            self._prev_probe = None
+            return
+        wake = self._sleep_until(t)
+        prev = self._prev_probe
+        err = None if prev is None else (wake - prev[1]) - (dl.k - prev[0]) * self.period
+        self.probe_stats.add_wake(wake - t, err)
+        self.probe_stats.cycles += 1
+        self._prev_probe = (dl.k, wake)
+
+    def _sleep_until(self, deadline: float) -> float:
+        now = self.clock()
+        if deadline > now:
+            self.sleep(deadline - now)
+            now = self.clock()
+        return now
+
+    def _wait_for_frame(self, t_end: float, stop: Callable[[], bool]) -> Any:
+        while not stop():
+            left = t_end - self.clock()
+            if left <= 0:
+                return None
+            frame = self.link.poll(min(left, 0.05))
+            if frame is not None and not self.link.stale:
+                return frame
+        return None
+
+    def _idle(self, n: int) -> None:
+        """Work outside the hot phase: the next episode's controller, printing, collection."""
+        self.controller.prepare()
+        if self.hook is not None:
+            self.hook.idle()
+        if self.manage_gc and self.gc_every and n % self.gc_every == 0:
+            # the young generations once a second; everything since start-up every ten
+            # seconds (the objects of start-up are frozen, so this stays small)
+            full = n % (10 * self.gc_every) == 0
+            t = self.clock()
+            gc.collect(2 if full else 1)
+            self.stats.gc.append(self.clock() - t)
+
+
+def bare_loop(
+    seconds: float,
+    period: float = CYCLE_DT,
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> CycleStats:
+    """A loop that does nothing but sleep until each absolute deadline: the machine's own
+    wake-up jitter, to set the control loop's beside (``tribots bench loop``)."""
+    st = CycleStats(period)
+    n = max(1, round(seconds / period))
+    dl = Deadlines(period, clock() + period)
+    prev: tuple[int, float] | None = None
+    t_start = clock()
+    for _ in range(n):
+        now = clock()
+        if dl.next > now:
+            sleep(dl.next - now)
+        wake = clock()
+        err = None if prev is None else (wake - prev[1]) - (dl.k - prev[0]) * period
+        st.add_wake(wake - dl.next, err)
+        prev = (dl.k, wake)
+        st.cycles += 1
+        if dl.advance(clock()):
+            st.overruns += 1
+            prev = None
+    st.wall_s = clock() - t_start
+    return st
