@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from tribots.core.model import A_MAX, CYCLE_DT
+from tribots.core.constants import A_MAX, CYCLE_DT
 from tribots.core.types import BallState, DriveCommand, WorldState
 
 __all__ = [

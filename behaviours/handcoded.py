@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from behaviours.base import Behaviour, drive_acceleration, usable
-from tribots.core.model import (
+from tribots.core.constants import (
     A_MAX,
     BALL_DECEL,
     CONTACT_FRONT_DISTANCE,
@@ -30,9 +30,8 @@ from tribots.core.model import (
     CYCLE_STEPS,
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
-    orientation_step,
-    wrap_angle,
 )
+from tribots.core.model import orientation_step, wrap_angle
 from tribots.core.state import (
     BSPEED,
     BUX,

@@ -34,6 +34,7 @@ import numpy as np
 from behaviours.base import Behaviour, describe_path, drive_acceleration, resolve_path, usable
 from behaviours.handcoded import DEFAULT_V_MAX
 from tribots.core.approx import features, q_values
+from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
@@ -42,7 +43,7 @@ from tribots.core.mdp import (
     mdp_state,
     mirror_action,
 )
-from tribots.core.model import ACTION_CYCLES, predict_rows
+from tribots.core.model import predict_rows
 from tribots.core.policyfile import PolicyFile, PolicyFileError, load_policy_file
 from tribots.core.state import (
     BSPEED,

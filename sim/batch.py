@@ -12,7 +12,7 @@ import numpy as np
 
 from sim.physics import advance_cycle
 from sim.presets import Preset
-from tribots.core.model import CYCLE_STEPS, PHYSICS_DT
+from tribots.core.constants import CYCLE_STEPS, PHYSICS_DT
 from tribots.core.state import OUTCOME_NAMES, RUNNING, STATE_SIZE
 
 

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.core.model import (
+from tribots.core.constants import (
     A_MAX,
     BALL_RADIUS,
     CYCLE_STEPS,
@@ -18,8 +18,8 @@ from tribots.core.model import (
     FACE_X,
     INTERCEPT_MAX_REL_SPEED,
     ROBOT_RADIUS,
-    motion,
 )
+from tribots.core.model import motion
 from tribots.core.state import (
     BSPEED,
     BUX,

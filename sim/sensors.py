@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.batch import Episode
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 from tribots.core.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 from tribots.core.types import SensorFrame
 

@@ -9,7 +9,7 @@ from behaviours_support import Scripted, world
 
 from behaviours.arbitrator import Option, PriorityArbitrator
 from behaviours.base import Behaviour, drive_acceleration
-from tribots.core.model import A_MAX
+from tribots.core.constants import A_MAX
 from tribots.core.types import DriveCommand
 
 W = world()

@@ -18,7 +18,8 @@ from behaviours.handcoded import (
 )
 from sim import Episode, get_preset, make_cases
 from sim.truth import world_state_from_row
-from tribots.core.model import CYCLE_STEPS, PHYSICS_DT, orientation_step, wrap_angle
+from tribots.core.constants import CYCLE_STEPS, PHYSICS_DT
+from tribots.core.model import orientation_step, wrap_angle
 from tribots.core.state import BSPEED, BUX, BUY, STATE_SIZE
 from tribots.core.steering import catch_kernel
 from tribots.core.types import DriveCommand

@@ -11,8 +11,8 @@ from behaviours.base import describe_path, package_data, resolve_path
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
 from sim import get_preset, make_cases
 from sim.truth import world_state_from_row
+from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import STATE_DIM, action_acceleration, row_mdp_state
-from tribots.core.model import ACTION_CYCLES
 from tribots.core.policyfile import PolicyFileError, load_policy_file
 from tribots.core.state import BUX, BUY, BX, BY, RVX, RVY, RX, RY
 from tribots.core.types import DriveCommand

@@ -16,7 +16,7 @@ from sim import get_preset, make_cases, make_policy
 from sim.scoring import run_policy
 from tribots.benchmarks.tree import bench_tree
 from tribots.cli import main
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 from tribots.core.policyfile import load_policy_file
 from tribots.core.state import OUTCOME_NAMES
 from tribots.evaluation.scenario import TruthSource, run_episode, run_scenarios

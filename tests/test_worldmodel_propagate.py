@@ -13,9 +13,8 @@ from bisect import bisect_right
 import numpy as np
 import pytest
 
+from tribots.core.constants import BALL_DECEL, PHYSICS_DT
 from tribots.core.model import (
-    BALL_DECEL,
-    PHYSICS_DT,
     ball_roll_step,
     ball_roll_step_dt,
     motion,

@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
-from tribots.core.model import A_MAX, BALL_DECEL, CYCLE_DT, PHYSICS_DT
+from tribots.core.constants import A_MAX, BALL_DECEL, CYCLE_DT, PHYSICS_DT
 
 
 class DelaysLike(Protocol):

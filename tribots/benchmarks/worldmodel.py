@@ -14,7 +14,8 @@ import numpy as np
 
 from sim import Episode, get_preset, make_cases, make_policy
 from sim.sensors import SensorModel, sense
-from tribots.core.model import CYCLE_DT, wrap_angle
+from tribots.core.constants import CYCLE_DT
+from tribots.core.model import wrap_angle
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, RX, RY
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 from worldmodel import WorldModel, WorldModelConfig

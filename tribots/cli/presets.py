@@ -5,7 +5,7 @@ import math
 from dataclasses import asdict
 
 from tribots.cli.common import add_command, emit
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.core.model import A_MAX
+from tribots.core.constants import A_MAX
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
 STATE_DIM = 5

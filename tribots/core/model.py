@@ -1,7 +1,8 @@
-"""Constants and shared kernels of the reference model (``SPEC-intercept.md``).
+"""The shared kernels of the reference model (``SPEC-intercept.md``).
 
 Every package that reasons about the robot (the simulator, the baselines, the behaviours,
-learning) takes its numbers from here, so that a change to the model is one edit. The
+learning) steps it with these kernels and takes its numbers from
+:mod:`tribots.core.constants`, so that a change to the model is one edit. The
 orientation controller lives here too: the spec makes it part of the environment, and the
 behaviours must run the very same controller on the real robot.
 """
@@ -11,41 +12,15 @@ import math
 import numpy as np
 from numba import njit
 
+from tribots.core.constants import (
+    BALL_DECEL,
+    CYCLE_STEPS,
+    HEADING_GAIN,
+    OMEGA_DOT_MAX,
+    OMEGA_MAX,
+    PHYSICS_DT,
+)
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
-
-# Time.
-PHYSICS_DT = 0.01
-"""Physics step in seconds."""
-CYCLE_STEPS = 4
-"""Physics steps per 40 ms control cycle."""
-CYCLE_DT = PHYSICS_DT * CYCLE_STEPS
-ACTION_CYCLES = 6
-"""Control cycles a learned-policy action is held (0.24 s), as in the paper."""
-
-# Ball.
-BALL_RADIUS = 0.11
-BALL_DECEL = 0.5
-"""Rolling deceleration of the ball in m/s^2 (the spec's choice)."""
-
-# Robot body: disc of radius 0.25 m cut by a flat front face at x = 0.15 m.
-ROBOT_RADIUS = 0.25
-FACE_X = 0.15
-FACE_HALF_WIDTH = 0.2
-CONTACT_FRONT_DISTANCE = FACE_X + BALL_RADIUS
-"""Distance from robot centre to ball centre at a straight-on front touch (0.26 m)."""
-
-# Robot drive.
-A_MAX = 4.0
-"""Largest commanded acceleration in m/s^2."""
-
-# Orientation controller.
-HEADING_GAIN = 8.0
-OMEGA_MAX = 3.0
-OMEGA_DOT_MAX = 12.0
-
-# Intercept.
-INTERCEPT_MAX_REL_SPEED = 0.6
-"""Largest ball-minus-robot speed of a front touch that counts as an intercept."""
 
 
 @njit(cache=True)

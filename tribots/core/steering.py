@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.core.model import (
+from tribots.core.constants import (
     A_MAX,
     BALL_DECEL,
     BALL_RADIUS,
@@ -21,9 +21,8 @@ from tribots.core.model import (
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
     ROBOT_RADIUS,
-    ball_roll_step,
-    robot_velocity_step,
 )
+from tribots.core.model import ball_roll_step, robot_velocity_step
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
 

@@ -31,7 +31,7 @@ from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import Preset
 from sim.scoring import outcome_figures
 from sim.truth import world_state_from_row
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [

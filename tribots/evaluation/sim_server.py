@@ -23,7 +23,8 @@ from sim.batch import Episode
 from sim.cases import make_cases
 from sim.presets import Preset
 from sim.sensors import SensorModel
-from tribots.core.model import A_MAX, CYCLE_DT, wrap_angle
+from tribots.core.constants import A_MAX, CYCLE_DT
+from tribots.core.model import wrap_angle
 from tribots.core.state import (
     BSPEED,
     BUX,

@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 
 from tribots.core.approx import FunctionMap, features, q_values
+from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
@@ -15,7 +16,7 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
-from tribots.core.model import ACTION_CYCLES, predict_rows
+from tribots.core.model import predict_rows
 from tribots.core.state import BUX, BUY
 
 if TYPE_CHECKING:

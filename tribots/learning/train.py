@@ -16,8 +16,8 @@ from sim.cases import DEFAULT_TEST_SEED
 from sim.presets import Preset
 from sim.scoring import Score, score_policy
 from tribots.core.approx import GRID, LATTICE, FunctionMap
+from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS
 from tribots.core.mdp import N_ACTIONS
-from tribots.core.model import ACTION_CYCLES, CYCLE_STEPS
 from tribots.core.state import STATE_SIZE
 from tribots.learning.batch_policy import LearnedPolicy
 from tribots.learning.qlearn import (

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from behaviours.base import Behaviour, drive_acceleration
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 
 __all__ = [

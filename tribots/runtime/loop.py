@@ -41,7 +41,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from tribots.core.model import CYCLE_DT
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 
 __all__ = [
