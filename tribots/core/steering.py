@@ -27,32 +27,43 @@ from tribots.core.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
 
 @njit(cache=True)
-def naive_kernel(obs: np.ndarray, active: np.ndarray, v_max: float, out: np.ndarray) -> None:
-    """Drive at ``v_max`` straight at the ball's current centre.
+def naive_acceleration(
+    dx: float, dy: float, vx: float, vy: float, v_max: float
+) -> tuple[float, float]:
+    """The naive strategy's law: drive at ``v_max`` towards a ball ``(dx, dy)`` away.
 
-    Desired velocity ``v_max`` towards the ball; acceleration ``(v_des - v) / dt`` clipped to
-    ``A_MAX``, held for the cycle (``dt`` is the physics step, as the spec defines it).
+    Desired velocity ``v_max`` towards the ball (zero on top of it); acceleration
+    ``(v_des - v) / dt`` from the robot's velocity ``(vx, vy)``, clipped to ``A_MAX`` (``dt``
+    is the physics step, as the spec defines it). Every naive controller uses this one.
     """
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > 0.0:
+        vdx = v_max * dx / d
+        vdy = v_max * dy / d
+    else:
+        vdx = 0.0
+        vdy = 0.0
+    ax = (vdx - vx) / PHYSICS_DT
+    ay = (vdy - vy) / PHYSICS_DT
+    a = math.sqrt(ax * ax + ay * ay)
+    if a > A_MAX:
+        ax *= A_MAX / a
+        ay *= A_MAX / a
+    return ax, ay
+
+
+@njit(cache=True)
+def naive_kernel(obs: np.ndarray, active: np.ndarray, v_max: float, out: np.ndarray) -> None:
+    """Drive at ``v_max`` straight at the ball's current centre (:func:`naive_acceleration`),
+    the acceleration held for the cycle."""
     for i in range(obs.shape[0]):
         if not active[i]:
             out[i, 0] = 0.0
             out[i, 1] = 0.0
             continue
-        dx = obs[i, BX] - obs[i, RX]
-        dy = obs[i, BY] - obs[i, RY]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d > 0.0:
-            vdx = v_max * dx / d
-            vdy = v_max * dy / d
-        else:
-            vdx = 0.0
-            vdy = 0.0
-        ax = (vdx - obs[i, RVX]) / PHYSICS_DT
-        ay = (vdy - obs[i, RVY]) / PHYSICS_DT
-        a = math.sqrt(ax * ax + ay * ay)
-        if a > A_MAX:
-            ax *= A_MAX / a
-            ay *= A_MAX / a
+        ax, ay = naive_acceleration(
+            obs[i, BX] - obs[i, RX], obs[i, BY] - obs[i, RY], obs[i, RVX], obs[i, RVY], v_max
+        )
         out[i, 0] = ax
         out[i, 1] = ay
 

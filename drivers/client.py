@@ -10,8 +10,8 @@ longer than the timeout it is given:
 - ``send(cmd, frame_seq)`` sends a drive command without blocking; an invalid command (a NaN
   from a behaviour) is replaced by a stop and logged.
 - ``stale`` is True when the robot side has sent nothing valid for ``link_timeout`` (100 ms)
-  or no session is open: the world model is then stale and behaviours must stop
-  (:meth:`cycle` does exactly that: it sends a brake and does not call the controller).
+  or no session is open: the world model is then stale and behaviours must stop (the control
+  loop, :class:`tribots.runtime.loop.ControlLoop`, then sends a brake instead of deciding).
 - When the peer is silent it says hello again every ``hello_interval``; when it stays silent
   the socket is rebuilt; so a restarted robot side is picked up by itself.
 
@@ -22,29 +22,17 @@ import logging
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import zmq
 
 from drivers import protocol as P
 from drivers.security import ClientKeys, apply_client_keys, configure
-from tribots.core.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand
 
-log = logging.getLogger("drivers.driver")
+log = logging.getLogger(__name__)
 
 DRAIN_BUDGET_S = 0.01
 """Longest time one poll spends reading messages before it returns what it has."""
-
-
-@dataclass(frozen=True, slots=True)
-class CycleResult:
-    """What one :meth:`Driver.cycle` did."""
-
-    frame: P.Frame | None
-    command: DriveCommand | None
-    stale: bool
-    seq: int | None
-    """Seq of the command sent, None if none was sent."""
 
 
 class Driver:
@@ -91,7 +79,6 @@ class Driver:
         self._last_hello = -1e9
         self._stale_since: float | None = time.monotonic()
         self._was_stale = True
-        self._last_stale_stop = -1e9
         self._pending: P.Frame | None = None
         self._pending_wire: dict | None = None
         self.ctx: zmq.Context | None = None
@@ -399,86 +386,3 @@ class Driver:
             if now - self._last_tx >= self.heartbeat_s:
                 self.ping()
         self._was_stale = stale
-
-    # ------------------------------------------------------------------ one cycle
-
-    def cycle(
-        self, step: Callable[[SensorFrame], DriveCommand], timeout: float = P.CYCLE_S
-    ) -> CycleResult:
-        """One control cycle: the newest frame to ``step``, its command to the robot.
-
-        While the link is stale ``step`` is not called (the behaviours stop) and a brake is
-        sent once a cycle instead.
-        """
-        frame = self.poll(timeout)
-        if self.stale:
-            seq = None
-            now = time.monotonic()
-            if now - self._last_stale_stop >= P.CYCLE_S * 0.9:
-                self._last_stale_stop = now
-                seq = self.send(DriveCommand.stop())
-            return CycleResult(None, DriveCommand.stop(), True, seq)
-        if frame is None:
-            return CycleResult(None, None, False, None)
-        cmd = step(frame.sensor)
-        return CycleResult(frame, cmd, False, self.send(cmd, frame.sensor.seq))
-
-
-# ----------------------------------------------------------------------------- process
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m drivers.driver ENDPOINT``: run a controller step over the link.
-
-    A controller process for tests and field checks: each frame goes to the step, its
-    command back to the robot side; ``--record LOG`` logs everything for ``tribots replay``.
-    """
-    import argparse
-    import sys
-
-    from drivers.replay import load_step_factory
-
-    p = argparse.ArgumentParser(prog="python -m drivers.driver", description=main.__doc__)
-    p.add_argument("endpoint")
-    p.add_argument("--controller", default="drivers.steps:ChaseBall", help="MODULE:FACTORY")
-    p.add_argument("--seconds", type=float, default=10.0, help="run this long (default 10)")
-    p.add_argument("--cycles", type=int, help="stop after this many commands")
-    p.add_argument("--record", metavar="LOG", help="record frames and commands to LOG")
-    p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the controller keys in DIR")
-    p.add_argument("--reset-on-end", action="store_true", help="reset a simulator's episodes")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
-    try:
-        step = load_step_factory(args.controller)()
-        keys = None
-        if args.curve:
-            from drivers.security import load_client_keys
-
-            keys = load_client_keys(args.curve)
-    except ValueError as e:
-        print(f"driver: error: {e}", file=sys.stderr)
-        return 2
-    recorder = None
-    if args.record:
-        from drivers.record import Recorder
-
-        recorder = Recorder(args.record, {"controller": args.controller, "endpoint": args.endpoint})
-    n = 0
-    end = time.monotonic() + args.seconds
-    with Driver(args.endpoint, curve=keys, recorder=recorder) as d:
-        print(f"controller on {args.endpoint}", file=sys.stderr, flush=True)
-        while time.monotonic() < end and (args.cycles is None or n < args.cycles):
-            r = d.cycle(step)
-            if r.frame is not None and r.seq is not None:
-                n += 1
-                ep = r.frame.episode
-                if args.reset_on_end and ep is not None and ep.outcome != "running":
-                    d.reset()
-        print(f"controller: {n} commands, stats {d.stats()}", file=sys.stderr, flush=True)
-    return 0
-
-
-if __name__ == "__main__":
-    import sys
-
-    sys.exit(main())

@@ -21,8 +21,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from drivers.backends import Reading, ResetUnsupported, clip_norm
-from drivers.protocol import CYCLE_S, Reset
+from drivers.protocol import Reset
+from drivers.robot.backends import Reading, ResetUnsupported, clip_norm
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand
 
 Wheels = tuple[float, float, float]
@@ -118,7 +119,7 @@ class HardwareBackend:
         a_max: float = 4.0,
         v_max: float = 2.5,
         wheel_speed_max: float = 80.0,
-        cycle_s: float = CYCLE_S,
+        cycle_s: float = CYCLE_DT,
     ) -> None:
         self.board = board
         self.localisation = localisation
@@ -218,7 +219,7 @@ class FixedLocalisation:
         self,
         pose: tuple[float, float, float] | None = (0.0, 0.0, 0.0),
         ball: tuple[float, float] | None = (2.0, 0.0),
-        cycle_s: float = CYCLE_S,
+        cycle_s: float = CYCLE_DT,
     ) -> None:
         self.pose, self.ball, self.cycle_s, self.reads = pose, ball, cycle_s, 0
 

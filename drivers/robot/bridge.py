@@ -1,5 +1,6 @@
-"""The robot side of the link: a ZeroMQ ROUTER that serves one controller, a motor watchdog,
-and a pluggable backend (the simulator, the motor boards, a dummy).
+"""The robot side of the link: a ZeroMQ ROUTER that serves one controller, with a motor
+watchdog (:mod:`drivers.robot.watchdog`) and a pluggable backend (:mod:`drivers.robot.backends`:
+the simulator, the motor boards, a dummy).
 
 The bridge binds (loopback only unless told otherwise), answers a ``hello`` with a ``welcome``,
 and from then on sends that controller a ``frame`` every cycle (``realtime``) or one frame per
@@ -8,14 +9,12 @@ command (``lockstep``). The newest valid command is carried out; if none has arr
 command starts them again. Every message is validated; a bad one is dropped, counted (the
 count is in every ``pong``) and logged, and the bridge goes on. See ``docs/protocol.md``.
 
-Run one with a backend of your own: ``python -m drivers.bridge --backend MODULE:FACTORY``.
+Run one with a backend of your own: ``python -m drivers.robot --backend MODULE:FACTORY``
+(the command line is :mod:`drivers.robot.__main__`).
 """
 
-import argparse
-import importlib
 import logging
 import math
-import sys
 import threading
 import time
 from collections import Counter
@@ -24,7 +23,8 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
-from drivers.backends import Backend, DummyBackend, ResetUnsupported
+from drivers.robot.backends import Backend, ResetUnsupported
+from drivers.robot.watchdog import MotorWatchdog
 from drivers.security import (
     ServerKeys,
     apply_server_keys,
@@ -32,53 +32,13 @@ from drivers.security import (
     configure,
     start_authenticator,
 )
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame
 
-log = logging.getLogger("drivers.bridge")
+log = logging.getLogger(__name__)
 
 MAX_DRAIN = 256
 """Messages handled in one go before the bridge looks at its clock again."""
-
-
-class MotorWatchdog:
-    """Stops the motors when no valid command has come for ``timeout`` seconds."""
-
-    def __init__(self, timeout: float = P.WATCHDOG_S) -> None:
-        self.timeout = timeout
-        self.last_feed: float | None = None
-        self.stopped = True
-        """Motors start stopped: nothing has been commanded yet."""
-        self.trips = 0
-        self.tripped_at: float | None = None
-
-    def feed(self, now: float) -> bool:
-        """A valid command came at ``now``; True if that restarts stopped motors."""
-        self.last_feed = now
-        was = self.stopped
-        self.stopped = False
-        return was
-
-    def deadline(self) -> float | None:
-        """When the motors stop if nothing comes, or None if they are stopped already."""
-        if self.stopped or self.last_feed is None:
-            return None
-        return self.last_feed + self.timeout
-
-    def check(self, now: float) -> bool:
-        """True if the watchdog fires now (it fires once per silence)."""
-        d = self.deadline()
-        if d is not None and now >= d:
-            self.stopped = True
-            self.trips += 1
-            self.tripped_at = now
-            return True
-        return False
-
-    def force_stop(self) -> bool:
-        was = not self.stopped
-        self.stopped = True
-        return was
-
 
 class Bridge:
     """One robot-side peer on one endpoint; ``run`` serves until stopped."""
@@ -92,7 +52,7 @@ class Bridge:
         curve: ServerKeys | None = None,
         allow_remote: bool = False,
         name: str | None = None,
-        cycle_s: float = P.CYCLE_S,
+        cycle_s: float = CYCLE_DT,
         watchdog_s: float = P.WATCHDOG_S,
         heartbeat_s: float = P.HEARTBEAT_S,
     ) -> None:
@@ -460,69 +420,3 @@ class Bridge:
         # a new episode starts from rest of the drive: zero acceleration until commanded
         self.held = DriveCommand(0.0, 0.0)
         self._send_frame()
-
-
-# ----------------------------------------------------------------------------- process
-
-
-def load_factory(spec: str) -> Callable[[], Backend]:
-    """``module:attr`` to the callable it names (a backend class or factory)."""
-    module, sep, attr = spec.partition(":")
-    if not sep or not module or not attr:
-        raise ValueError(f"backend must be MODULE:FACTORY, got {spec!r}")
-    try:
-        obj = getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as e:
-        raise ValueError(f"cannot load backend {spec!r}: {e}") from None
-    if not callable(obj):
-        raise ValueError(f"{spec!r} is not callable")
-    return obj
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m drivers.bridge", description="the robot-side bridge of the tribots link"
-    )
-    p.add_argument("--endpoint", default="tcp://127.0.0.1:5555")
-    p.add_argument(
-        "--backend",
-        default="drivers.backends:DummyBackend",
-        help="MODULE:FACTORY returning the backend (default: the dummy point robot)",
-    )
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
-    g.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
-    p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the keys in DIR")
-    p.add_argument("--allow-remote", action="store_true", help="allow a non-loopback endpoint")
-    p.add_argument("--max-seconds", type=float, help="stop after this long")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
-    try:
-        backend = load_factory(args.backend)()
-        keys = None
-        if args.curve:
-            from drivers.security import load_server_keys
-
-            keys = load_server_keys(args.curve)
-        bridge = Bridge(
-            backend, args.endpoint, mode=args.mode or "realtime", curve=keys,
-            allow_remote=args.allow_remote,
-        )  # fmt: skip
-        bound = bridge.open()
-    except (ValueError, zmq.ZMQError) as e:
-        print(f"bridge: error: {e}", file=sys.stderr)
-        return 2
-    print(f"serving on {bound}", file=sys.stderr, flush=True)
-    try:
-        bridge.run(max_seconds=args.max_seconds)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bridge.close()
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
-
-__all__ = ["Bridge", "DummyBackend", "MotorWatchdog", "load_factory", "main"]

@@ -5,7 +5,7 @@ A :class:`Backend` is the robot behind the bridge. Each control cycle the bridge
 stopped) and then ``read()`` for the frame it sends. ``stop()`` is called the moment the
 watchdog fires, so a real drive stops at once rather than at the next cycle. The simulator
 (``tribots.evaluation.sim_server.SimBackend``) and the motor-board backend
-(``drivers.hardware.HardwareBackend``) are backends;
+(``drivers.robot.hardware.HardwareBackend``) are backends;
 so is :class:`DummyBackend`, a point robot for tests of the link itself.
 """
 
@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from drivers.protocol import CYCLE_S, EpisodeInfo, Reset, SimInfo, Truth
+from drivers.protocol import EpisodeInfo, Reset, SimInfo, Truth
+from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand
 
 
@@ -90,7 +91,7 @@ class DummyBackend:
     capabilities: tuple[str, ...] = ()
     sim_info = None
 
-    def __init__(self, cycle_s: float = CYCLE_S) -> None:
+    def __init__(self, cycle_s: float = CYCLE_DT) -> None:
         self.cycle_s = cycle_s
         self.steps = 0
         self.x = self.y = 0.0

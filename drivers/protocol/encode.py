@@ -1,0 +1,133 @@
+"""Messages to bytes: the wire map of each message, and encoding checked by decoding again."""
+
+from typing import Any
+
+import msgpack
+
+from drivers.protocol.decode import decode
+from drivers.protocol.messages import (
+    PROTOCOL_VERSION,
+    TYPE_NAMES,
+    BadMessage,
+    Command,
+    Error,
+    Frame,
+    Hello,
+    Message,
+    Ping,
+    Pong,
+    Reset,
+    Status,
+    Welcome,
+)
+
+
+def _vec(v: tuple[float, ...] | None) -> list[float] | None:
+    return None if v is None else [float(x) for x in v]
+
+
+def to_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
+    """The msgpack map of ``msg``."""
+    kind = TYPE_NAMES[type(msg)]
+    d: dict[str, Any] = {"type": kind, "v": version}
+    if isinstance(msg, Hello):
+        d.update(versions=list(msg.versions), name=msg.name, truth=msg.truth)
+    elif isinstance(msg, Welcome):
+        d.update(
+            v=msg.version,
+            name=msg.name,
+            kind=msg.kind,
+            mode=msg.mode,
+            cycle_s=float(msg.cycle_s),
+            watchdog_s=float(msg.watchdog_s),
+            heartbeat_s=float(msg.heartbeat_s),
+            max_bytes=msg.max_bytes,
+            a_max=float(msg.a_max),
+            capabilities=list(msg.capabilities),
+        )
+        if msg.sim is not None:
+            s = msg.sim
+            d["sim"] = {
+                "preset": s.preset,
+                "v_max": float(s.v_max),
+                "command_delay_cycles": s.command_delay_cycles,
+                "observation_delay_cycles": s.observation_delay_cycles,
+                "noisy": s.noisy,
+                "max_time": float(s.max_time),
+            }
+    elif isinstance(msg, Frame):
+        f = msg.sensor
+        d.update(
+            seq=f.seq,
+            t=float(f.t),
+            robot_pose=_vec(f.robot_pose),
+            odometry=_vec(f.odometry),
+            ball=_vec(f.ball),
+            motors_stopped=bool(f.motors_stopped),
+            cmd_seq=msg.cmd_seq,
+        )
+        if msg.episode is not None:
+            e = msg.episode
+            d["episode"] = {
+                "id": e.id,
+                "cycle": e.cycle,
+                "outcome": e.outcome,
+                "time": float(e.time),
+                "reset_seq": e.reset_seq,
+            }
+        if msg.truth is not None:
+            tr = msg.truth
+            d["truth"] = {"t": float(tr.t), "robot": _vec(tr.robot), "ball": _vec(tr.ball)}
+    elif isinstance(msg, Command):
+        c = msg.cmd
+        d.update(
+            seq=msg.seq,
+            t=float(msg.t),
+            frame_seq=msg.frame_seq,
+            ax=float(c.ax),
+            ay=float(c.ay),
+            brake=bool(c.brake),
+            face=_vec(c.face),
+        )
+    elif isinstance(msg, Status):
+        d.update(
+            t=float(msg.t),
+            motors_stopped=msg.motors_stopped,
+            reason=msg.reason,
+            cmd_seq=msg.cmd_seq,
+        )
+    elif isinstance(msg, Ping):
+        d.update(seq=msg.seq, t=float(msg.t))
+    elif isinstance(msg, Pong):
+        d.update(seq=msg.seq, t=float(msg.t), dropped=msg.dropped)
+    elif isinstance(msg, Reset):
+        d["seq"] = msg.seq
+        if msg.state is not None:
+            d["state"] = {"robot": _vec(msg.state.robot), "ball": _vec(msg.state.ball)}
+        if msg.case is not None:
+            c2 = msg.case
+            d["case"] = {"seed": c2.seed, "count": c2.count, "index": c2.index}
+    elif isinstance(msg, Error):
+        d.update(
+            code=msg.code, message=msg.message, versions=list(msg.versions), ref_seq=msg.ref_seq
+        )
+    return d
+
+
+def pack(d: dict[str, Any]) -> bytes:
+    """msgpack of a map, floats as float64, strings as str (no validation)."""
+    return msgpack.packb(d, use_bin_type=True)
+
+
+def encode(msg: Message, version: int = PROTOCOL_VERSION) -> bytes:
+    """The bytes of ``msg``, checked by decoding them again.
+
+    Raises ``ValueError`` if ``msg`` is not a valid message (a NaN, a number out of range, too
+    big): this side never sends what the other side would drop.
+    """
+    data = pack(to_wire(msg, version))
+    try:
+        decode(data, version=version)
+    except BadMessage as e:
+        raise ValueError(f"refusing to send an invalid {TYPE_NAMES[type(msg)]}: {e}") from None
+    return data
