@@ -1,5 +1,6 @@
 """Starting and stopping a peer process (a bridge or ``tribots sim serve``) for tests and
-benchmarks: start it, wait for its ``serving on ENDPOINT`` line, always stop it."""
+benchmarks: start it, wait for its ``serving on ENDPOINT`` line, always stop it; and the
+command lines of the processes of the link (a bridge, the simulator, ``tribots drive``)."""
 
 import os
 import queue
@@ -106,11 +107,16 @@ def sim_serve_argv(
 
 
 def bridge_argv(
-    endpoint: str, *, backend: str = "drivers.backends:DummyBackend", mode: str = "realtime",
-    extra: Sequence[str] = (),
+    endpoint: str, *, backend: str = "drivers.robot.backends:DummyBackend",
+    mode: str = "realtime", extra: Sequence[str] = (),
 ) -> list[str]:  # fmt: skip
-    """The command line of a bridge process (``python -m drivers.bridge``)."""
+    """The command line of a bridge process (``python -m drivers.robot``)."""
     return [
-        sys.executable, "-m", "drivers.bridge", "--endpoint", endpoint, "--backend", backend,
+        sys.executable, "-m", "drivers.robot", "--endpoint", endpoint, "--backend", backend,
         f"--{mode}", *extra,
     ]  # fmt: skip
+
+
+def drive_argv(endpoint: str, extra: Sequence[str] = ()) -> list[str]:
+    """The command line of a controller process (``tribots drive``) in this interpreter."""
+    return [sys.executable, "-m", "tribots.cli", "drive", endpoint, *extra]

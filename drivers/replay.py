@@ -14,7 +14,6 @@ compared. A step with a ``reset()`` method is reset at the new episode's first f
 control loop resets its controller there.
 """
 
-import importlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,22 +24,6 @@ from drivers.record import read_log
 from tribots.core.types import DriveCommand, SensorFrame
 
 Step = Callable[[SensorFrame], DriveCommand]
-
-
-def load_step_factory(spec: str) -> Callable[[], Step]:
-    """``MODULE:FACTORY`` to the factory (called with no arguments, it returns a step)."""
-    module, sep, attr = spec.partition(":")
-    if not sep or not module or not attr:
-        raise ValueError(f"controller must be MODULE:FACTORY, got {spec!r}")
-    try:
-        obj = importlib.import_module(module)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except (ImportError, AttributeError) as e:
-        raise ValueError(f"cannot load controller {spec!r}: {e}") from None
-    if not callable(obj):
-        raise ValueError(f"controller {spec!r} is not callable")
-    return obj  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)

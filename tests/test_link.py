@@ -16,16 +16,17 @@ import msgpack
 import numpy as np
 import pytest
 import zmq
+from link_support import step_loop
 
 from drivers import protocol as P
-from drivers.backends import DummyBackend, clip_norm
-from drivers.bridge import Bridge
-from drivers.conformance import run_conformance, summary
-from drivers.driver import Driver
+from drivers.client import Driver
+from drivers.conformance.runner import run_conformance, summary
 from drivers.record import Recorder, read_log
 from drivers.replay import replay
+from drivers.robot.backends import DummyBackend, clip_norm
+from drivers.robot.bridge import Bridge
 from drivers.security import configure, generate_keys, load_client_keys, load_server_keys
-from drivers.steps import ChaseBall, Hold
+from drivers.steps import DriveAtBall, Hold
 from tribots.core.types import DriveCommand, SensorFrame
 
 T = 5.0  # generous timeout for anything that should take milliseconds
@@ -153,7 +154,7 @@ def test_driver_drops_and_counts_bad_messages_from_the_robot_side(fake, caplog):
             msgpack.packb({"type": "what", "v": 1}),
             [good, b"second part"],
         ]
-        with caplog.at_level("WARNING", logger="drivers.driver"):
+        with caplog.at_level("WARNING", logger="drivers.client"):
             for m in bad:
                 fake.send(m)
             fake.send(fake.frame(10))
@@ -186,9 +187,11 @@ def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
     try:
         with serving() as (_, endpoint):
             d, _ = connected_driver(endpoint)
+            link, loop = step_loop(d, step)
             end = time.monotonic() + T
             while len(calls) < 5 and time.monotonic() < end:
-                d.cycle(step)
+                loop.cycle()
+                time.sleep(0.002)
             assert len(calls) >= 5 and not d.stale
         # leaving the block closed the bridge: the robot side is silent from now on
         t_last = d._last_rx
@@ -199,12 +202,15 @@ def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
         noticed = time.monotonic() - t_last
         assert d.stale
         assert 0.1 <= noticed < 0.1 + 0.15, f"noticed after {noticed * 1000:.0f} ms"
-        r = d.cycle(step)  # stale: the behaviours do not run, a brake goes out instead
-        assert r.stale and r.command == DriveCommand.stop() and len(calls) == n_calls
+        n_sent = len(link.sent)
+        assert not loop.cycle()  # stale: the behaviours do not run, a brake goes out instead
+        assert [(c, fs) for c, fs, _ in link.sent[n_sent:]] == [(DriveCommand.stop(), -1)]
+        assert len(calls) == n_calls and loop.stats.stale_cycles == 1 == loop.stats.brakes
         with serving(endpoint=endpoint):  # the same endpoint again, a fresh bridge
             end = time.monotonic() + T
             while len(calls) < n_calls + 3 and time.monotonic() < end:
-                d.cycle(step)
+                loop.cycle()
+                time.sleep(0.002)
             assert len(calls) >= n_calls + 3 and not d.stale
             assert calls[-1] < calls[n_calls - 1]  # the new bridge numbers frames anew
             assert d.counts["welcome"] >= 2 and d.counts["stale"] >= 1
@@ -218,7 +224,7 @@ def test_an_invalid_command_from_the_controller_becomes_a_brake(caplog):
     with serving(backend, mode="lockstep") as (_, endpoint):
         d, f = connected_driver(endpoint)
         try:
-            with caplog.at_level("ERROR", logger="drivers.driver"):
+            with caplog.at_level("ERROR", logger="drivers.client"):
                 seq = d.send(DriveCommand(math.nan, 1.0), f.sensor.seq)
                 f2 = d.wait_frame(T, lambda f: f.cmd_seq == seq)
             assert f2 is not None and d.counts["invalid_command"] == 1
@@ -236,10 +242,11 @@ def test_watchdog_stops_the_motors_within_100ms_and_reports_it():
     with serving(backend) as (bridge, endpoint):
         d, _ = connected_driver(endpoint)
         try:
-            step = ChaseBall()
+            link, loop = step_loop(d, DriveAtBall())
             end = time.monotonic() + T
             while bridge.counts["cmd"] < 5 and time.monotonic() < end:
-                d.cycle(step)
+                loop.cycle()
+                time.sleep(0.002)
             assert not d.motors_stopped
             t_cmd = time.monotonic()
             d.send(DriveCommand(1.0, 0.0))
@@ -255,10 +262,12 @@ def test_watchdog_stops_the_motors_within_100ms_and_reports_it():
             assert backend.stops == 1 and bridge.watchdog.trips == 1
             f = d.wait_frame(T)
             assert f.sensor.motors_stopped and backend.commands[-1] is None  # braking
-            r = d.cycle(step)
-            while r.seq is None and time.monotonic() < end:
-                r = d.cycle(step)
-            f = d.wait_frame(T, lambda f: f.cmd_seq == r.seq)
+            n_sent = len(link.sent)
+            while not loop.cycle() and time.monotonic() < end:  # until a frame is answered
+                time.sleep(0.002)
+            cmd, frame_seq, seq = link.sent[-1]
+            assert len(link.sent) == n_sent + 1 and frame_seq >= 0 and seq is not None
+            f = d.wait_frame(T, lambda f: f.cmd_seq == seq)
             assert not f.sensor.motors_stopped and d.last_status.reason == "command"
         finally:
             d.close()
@@ -329,7 +338,7 @@ def test_ipc_transport_in_lockstep():
         with serving(mode="lockstep", endpoint=f"ipc://{tmp}/link.sock") as (_, endpoint):
             d, f = connected_driver(endpoint)
             try:
-                f = drive(d, ChaseBall(), f, 20)
+                f = drive(d, DriveAtBall(), f, 20)
                 assert f.cmd_seq == d._cmd_seq and f.sensor.seq == 20
             finally:
                 d.close()
@@ -356,17 +365,17 @@ def test_record_over_the_link_and_replay(tmp_path):
     from tribots.evaluation.sim_server import SimBackend
 
     path = tmp_path / "run.log"
-    rec = Recorder(path, {"controller": "drivers.steps:ChaseBall"})
+    rec = Recorder(path, {"controller": "drivers.steps:DriveAtBall"})
     with serving(SimBackend(get_preset("lattice")), mode="lockstep") as (_, endpoint):
         d, _ = connected_driver(endpoint, recorder=rec)
         try:
-            frames = _run_episode(d, ChaseBall(), case=P.CaseRef(2006, 10, 4))
+            frames = _run_episode(d, DriveAtBall(), case=P.CaseRef(2006, 10, 4))
         finally:
             d.close()
     log = read_log(path)
     kinds = [r["k"] for r in log.records]
     assert kinds.count("cmd") == len(frames) - 1 and "welcome" in kinds and "reset" in kinds
-    rep = replay(str(path), ChaseBall())
+    rep = replay(str(path), DriveAtBall())
     # the first frame, answered by the reset rather than a command, is not compared
     assert rep.frames == len(frames) + 1 and rep.compared == len(frames) - 1
     assert rep.differences == []
@@ -386,11 +395,11 @@ def test_lockstep_link_gives_exactly_the_in_process_episode():
     with serving(SimBackend(preset), mode="lockstep") as (_, endpoint):
         d, _ = connected_driver(endpoint, truth=True)
         try:
-            frames = _run_episode(d, ChaseBall(), case=P.CaseRef(2006, 20, 3))
+            frames = _run_episode(d, DriveAtBall(), case=P.CaseRef(2006, 20, 3))
         finally:
             d.close()
     ep = Episode(preset, make_cases(preset, 20, 2006)[3])
-    sensors, step, local = SensorModel(), ChaseBall(), []
+    sensors, step, local = SensorModel(), DriveAtBall(), []
     while True:
         seen = max(0, ep.cycle - preset.observation_delay_cycles) * 0.04
         local.append((sensors.frame(ep.observe(), seen), ep.state))

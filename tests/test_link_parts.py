@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from drivers import protocol as P
-from drivers.bridge import MotorWatchdog
-from drivers.hardware import (
+from drivers.record import LogError, Recorder, read_log
+from drivers.replay import command_delta, replay
+from drivers.robot.hardware import (
     FixedLocalisation,
     HardwareBackend,
     RecordingMotorBoard,
     ThreeWheelKinematics,
 )
-from drivers.record import LogError, Recorder, read_log
-from drivers.replay import command_delta, replay
+from drivers.robot.watchdog import MotorWatchdog
 from drivers.security import (
     KeyFileError,
     check_bind_endpoint,
@@ -26,7 +26,7 @@ from drivers.security import (
     load_client_keys,
     load_server_keys,
 )
-from drivers.steps import ChaseBall, Hold, Smoothed
+from drivers.steps import DriveAtBall, Hold, Smoothed
 from tribots.core.types import DriveCommand, SensorFrame
 
 # ------------------------------------------------------------------ endpoints and keys
@@ -171,7 +171,7 @@ def _cmd_wire(seq, cmd, frame_seq):
 
 
 def write_log(path, step, n=20, meta=None):
-    with Recorder(path, meta or {"controller": "drivers.steps:ChaseBall"}) as rec:
+    with Recorder(path, meta or {"controller": "drivers.steps:DriveAtBall"}) as rec:
         for i in range(n):
             fw = _frame_wire(i, ball=(2.0 + 0.1 * i, 0.5), odo=(0.1 * i, 0.0, 0.0))
             rec.record("frame", fw)
@@ -181,9 +181,9 @@ def write_log(path, step, n=20, meta=None):
 
 
 def test_log_round_trip_and_torn_tail(tmp_path):
-    path = write_log(tmp_path / "a.log", ChaseBall())
+    path = write_log(tmp_path / "a.log", DriveAtBall())
     log = read_log(path)
-    assert log.header["meta"]["controller"] == "drivers.steps:ChaseBall"
+    assert log.header["meta"]["controller"] == "drivers.steps:DriveAtBall"
     assert len(log.records) == 40 and log.torn_bytes == 0
     whole = path.read_bytes()
     last = msgpack.packb({"k": "cmd", "t": 1.0, "m": _cmd_wire(99, DriveCommand(1, 2), 19)})
@@ -200,7 +200,7 @@ def test_log_round_trip_and_torn_tail(tmp_path):
 
 
 def test_log_with_garbage_and_non_logs(tmp_path):
-    path = write_log(tmp_path / "a.log", ChaseBall(), n=3)
+    path = write_log(tmp_path / "a.log", DriveAtBall(), n=3)
     with open(path, "ab") as f:
         f.write(b"\xc1\xc1\xc1garbage")
     log = read_log(path)
@@ -215,24 +215,24 @@ def test_log_with_garbage_and_non_logs(tmp_path):
 
 
 def test_replay_same_controller_matches_and_a_different_one_is_reported(tmp_path):
-    path = write_log(tmp_path / "a.log", ChaseBall())
-    rep = replay(str(path), ChaseBall())
+    path = write_log(tmp_path / "a.log", DriveAtBall())
+    rep = replay(str(path), DriveAtBall())
     assert rep.frames == 20 and rep.compared == 20 and rep.differences == []
     rep = replay(str(path), Hold())
     assert rep.compared == 20 and len(rep.differences) == 20
     assert {d.frame_seq for d in rep.differences} == set(range(20))
-    assert rep.differences[0].recorded == ChaseBall()(
+    assert rep.differences[0].recorded == DriveAtBall()(
         P.from_wire(_frame_wire(0, (2.0, 0.5))).sensor
     )
     # a stateful controller: same class, fresh state, same commands
     path2 = write_log(tmp_path / "s.log", Smoothed())
     assert replay(str(path2), Smoothed()).differences == []
-    assert replay(str(path2), ChaseBall()).differences  # memory matters
+    assert replay(str(path2), DriveAtBall()).differences  # memory matters
 
 
 def test_replay_skips_stale_brakes_and_reports_unanswered_frames(tmp_path):
     path = tmp_path / "a.log"
-    step = ChaseBall()
+    step = DriveAtBall()
     with Recorder(path, {}) as rec:
         rec.record("frame", _frame_wire(0))
         rec.record("cmd", _cmd_wire(1, step(P.from_wire(_frame_wire(0)).sensor), 0))
@@ -241,7 +241,7 @@ def test_replay_skips_stale_brakes_and_reports_unanswered_frames(tmp_path):
         rec.record("frame", _frame_wire(2))  # never answered
         rec.record("frame", _frame_wire(3))
         rec.record("cmd", _cmd_wire(3, step(P.from_wire(_frame_wire(3)).sensor), 3))
-    rep = replay(str(path), ChaseBall())
+    rep = replay(str(path), DriveAtBall())
     assert rep.frames == 3 and rep.compared == 2 and rep.stale_commands == 1
     assert [(d.frame_seq, d.recorded) for d in rep.differences] == [(2, None)]
 

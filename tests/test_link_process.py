@@ -13,15 +13,17 @@ import threading
 import time
 
 import pytest
+from link_support import step_loop
 
-from drivers.backends import DummyBackend
-from drivers.bridge import Bridge
-from drivers.conformance import run_conformance, summary
-from drivers.driver import Driver
-from drivers.process import Peer, bridge_argv, sim_serve_argv
+from drivers.client import Driver
+from drivers.conformance.runner import run_conformance, summary
+from drivers.process import Peer, bridge_argv, drive_argv, sim_serve_argv
 from drivers.record import read_log
+from drivers.robot.backends import DummyBackend
+from drivers.robot.bridge import Bridge
 from drivers.security import load_client_keys
 from tribots.cli import main
+from tribots.core.types import DriveCommand
 
 T = 5.0
 SERVE_T = 60.0  # a simulator process loads numba first: give it time on a loaded machine
@@ -53,7 +55,7 @@ def bridge_thread(mode="realtime"):
 
 @contextlib.contextmanager
 def controller_process(endpoint, *extra):
-    argv = [sys.executable, "-m", "drivers.driver", endpoint, "--seconds", "30", *extra]
+    argv = drive_argv(endpoint, ["--seconds", "30", *extra])
     p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE)  # fmt: skip
     try:
@@ -115,7 +117,10 @@ def test_killed_and_restarted_robot_side():
             t_kill = time.monotonic()
             assert wait_until(lambda: d.poll(0.002) is None and d.stale)
             assert time.monotonic() - t_kill < 0.1 + 0.2
-            assert d.cycle(lambda f: None).stale  # behaviours stop; no crash
+            link, loop = step_loop(d, lambda f: None)
+            assert not loop.cycle()  # behaviours stop (the step is not called); no crash
+            assert [(c, fs) for c, fs, _ in link.sent] == [(DriveCommand.stop(), -1)]
+            assert loop.stats.stale_cycles == 1
             with peer(bridge_argv(endpoint)):
                 f = d.wait_frame(T)
                 assert f is not None and not d.stale and f.sensor.seq < 5
@@ -148,7 +153,7 @@ def test_recording_survives_a_killed_controller_and_replays(tmp_path, capsys):
             assert wait_until(lambda: bridge.counts["cmd"] > 10)
         # killed while recording (the with block kills it)
     rec = read_log(log)
-    assert rec.header["meta"]["controller"] == "drivers.steps:ChaseBall"
+    assert rec.header["meta"]["controller"] == "drivers.steps:DriveAtBall"
     assert sum(r["k"] == "cmd" for r in rec.records) > 10
     assert main(["replay", str(log), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

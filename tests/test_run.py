@@ -20,10 +20,10 @@ from pathlib import Path
 
 import pytest
 
-from drivers.backends import DummyBackend
-from drivers.bridge import Bridge
 from drivers.process import Peer, sim_serve_argv
 from drivers.record import read_log
+from drivers.robot.backends import DummyBackend
+from drivers.robot.bridge import Bridge
 from tribots.cli import main
 from tribots.evaluation.lab import CONFIGURATIONS, LAB_RUNS, SPEEDS, lab_runs, state_rows
 from tribots.evaluation.run_job import RunOptions, run_job

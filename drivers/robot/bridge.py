@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 MAX_DRAIN = 256
 """Messages handled in one go before the bridge looks at its clock again."""
 
+
 class Bridge:
     """One robot-side peer on one endpoint; ``run`` serves until stopped."""
 

@@ -1,7 +1,7 @@
 """``tribots bench link``: round-trip time of the link, frame -> command -> next frame.
 
 For each transport (tcp on loopback, ipc) with and without CurveZMQ a ``tribots sim serve
---lockstep`` process is started; a :class:`drivers.driver.Driver` in this process answers each
+--lockstep`` process is started; a :class:`drivers.client.Driver` in this process answers each
 frame with a command, and the time from sending the command to receiving the frame it caused
 is one round trip: both directions of the link, encoding and validation on both sides, and one
 simulator cycle. Episodes that end are reset (not timed).
@@ -14,14 +14,14 @@ import time
 
 import numpy as np
 
-from drivers.driver import Driver
+from drivers.client import Driver
 from drivers.process import Peer, sim_serve_argv
 from drivers.security import generate_keys, load_client_keys
-from drivers.steps import ChaseBall
+from drivers.steps import DriveAtBall
 
 
 def _measure(endpoint: str, keys, samples: int, warmup: int) -> np.ndarray:
-    step = ChaseBall()
+    step = DriveAtBall()
     rtts: list[float] = []
     with Driver(endpoint, curve=keys, name="bench") as d:
         frame = d.wait_frame(20.0)

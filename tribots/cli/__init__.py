@@ -28,6 +28,7 @@ COMMANDS = (
     "sim",
     "keys",
     "conformance",
+    "drive",
     "replay",
     "tree",
     "behaviours",

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drivers.conformance import run_conformance, summary
+    from drivers.conformance.runner import run_conformance, summary
     from drivers.security import KeyFileError, load_client_keys
 
     if not args.endpoint.startswith(("tcp://", "ipc://", "inproc://")):

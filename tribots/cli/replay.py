@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from drivers.factories import load_factory
     from drivers.record import LogError, read_log
-    from drivers.replay import load_step_factory, replay
+    from drivers.replay import replay
 
     if args.tol < 0:
         raise UsageError(f"--tol must be >= 0, got {args.tol}")
@@ -44,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     # a log written by `tribots run` also records how its controller was made
     kwargs = meta.get("controller_args") if not args.controller else None
     try:
-        factory = load_step_factory(spec)
+        factory = load_factory(spec, "controller")
     except ValueError as e:
         raise UsageError(str(e)) from None
     try:

@@ -17,8 +17,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from drivers.backends import Reading, clip_norm
 from drivers.protocol import EpisodeInfo, Reset, SimInfo, Truth
+from drivers.robot.backends import Reading, clip_norm
 from sim.batch import Episode
 from sim.cases import make_cases
 from sim.presets import Preset
@@ -185,7 +185,7 @@ def serve(
     stop=None,
 ) -> dict:
     """Serve the simulator on ``endpoint`` until interrupted (or ``max_seconds``)."""
-    from drivers.bridge import Bridge
+    from drivers.robot.bridge import Bridge
     from drivers.security import load_server_keys
 
     keys = load_server_keys(curve_dir) if curve_dir else None

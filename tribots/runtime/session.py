@@ -5,7 +5,7 @@ stopping the robot before anything else ends.
   group (a Ctrl-C in the terminal reaches only the controller, which stops the robot first)
   and, on Linux, told to end if the controller dies however it dies; the caller stops it in
   a ``finally``;
-- :func:`connect`: a :class:`drivers.driver.Driver` with an open session and its first frame;
+- :func:`connect`: a :class:`drivers.client.Driver` with an open session and its first frame;
 - :class:`StopSignals`: the first Ctrl-C or SIGTERM asks the loop to stop, a second one
   interrupts at once;
 - :func:`stop_robot`: a brake, then ``bye`` (the robot side stops its motors at once).
@@ -124,7 +124,7 @@ def connect(
     timeout: float = CONNECT_TIMEOUT_S,
 ):
     """A driver with an open session, and the first frame (``(driver, frame)``)."""
-    from drivers.driver import Driver
+    from drivers.client import Driver
 
     keys = None
     if curve_dir:
