@@ -312,3 +312,32 @@ def test_sim_backend_frame_time_lags_by_the_observation_delay():
         b.step(DriveCommand(0.0, 0.0))
     r = b.read(truth=True)
     assert r.t == pytest.approx(0.08) and r.truth.t == pytest.approx(0.12)
+
+
+# ------------------------------------------------------------------ controller steps
+
+
+def test_drive_at_ball_is_the_naive_baselines_law():
+    """One law for "drive at the ball": the frame step gives the naive kernel's numbers."""
+    from tribots.core.state import BX, BY, RVX, RVY, RX, RY, STATE_SIZE
+    from tribots.core.steering import naive_kernel
+
+    rng = np.random.default_rng(1)
+    step = DriveAtBall()
+    for k in range(50):
+        obs = np.zeros((1, STATE_SIZE))
+        obs[0, [RX, RY, BX, BY]] = rng.uniform(-4.0, 4.0, 4)
+        obs[0, [RVX, RVY]] = rng.uniform(-2.5, 2.5, 2)
+        if k >= 40:  # near the desired velocity, where the law does not clip to A_MAX
+            d = obs[0, [BX, BY]] - obs[0, [RX, RY]]
+            obs[0, [RVX, RVY]] = 2.5 * d / np.hypot(*d) + rng.uniform(-0.02, 0.02, 2)
+        out = np.zeros((1, 2))
+        naive_kernel(obs, np.ones(1, dtype=bool), 2.5, out)
+        row = obs[0]
+        frame = SensorFrame(
+            k, 0.04 * k, (row[RX], row[RY], 0.0), (row[RVX], row[RVY], 0.0), (row[BX], row[BY])
+        )
+        c = step(frame)
+        assert (c.ax, c.ay) == (out[0, 0], out[0, 1]) and c.face == frame.ball and not c.brake
+    assert step(SensorFrame(0, 0.0, None, (0.0, 0.0, 0.0), (1.0, 0.0))).brake  # lost itself
+    assert step(SensorFrame(0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)).brake  # no ball

@@ -163,6 +163,31 @@ def test_recording_survives_a_killed_controller_and_replays(tmp_path, capsys):
     assert "differ" in text and "recorded a = (" in text
 
 
+def test_drive_runs_a_step_through_the_control_loop(capsys):
+    from sim.presets import get_preset
+    from tribots.evaluation.sim_server import SimBackend
+
+    with bridge_thread(mode="lockstep") as (bridge, endpoint):
+        assert main(["drive", endpoint, "--cycles", "5", "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["commands"] == 5 and out["loop"]["mode"] == "lockstep"
+        assert out["brake_sent"] and out["bye_sent"] and out["controller"].endswith("DriveAtBall")
+        assert wait_until(lambda: bridge.counts["bye"] == 1)
+    b = Bridge(SimBackend(get_preset("lattice")), "tcp://127.0.0.1:*", mode="lockstep")
+    endpoint = b.open()
+    stop = threading.Event()
+    th = threading.Thread(target=b.run, kwargs={"stop": stop, "max_seconds": 60}, daemon=True)
+    th.start()
+    try:  # an episode lasts at most 75 cycles: 200 commands see it end and a reset
+        assert main(["drive", endpoint, "--cycles", "200", "--reset-on-end", "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["commands"] == 200
+        assert b.counts["reset"] >= 1
+    finally:
+        stop.set()
+        th.join(T)
+        b.close()
+
+
 @pytest.mark.parametrize(
     "argv,message",
     [
@@ -173,6 +198,9 @@ def test_recording_survives_a_killed_controller_and_replays(tmp_path, capsys):
         (["conformance", "127.0.0.1:5555"], "must be tcp://"),
         (["replay", "/nonexistent.log"], "No such file"),
         (["replay", "/nonexistent.log", "--tol", "-1"], "--tol"),
+        (["drive", "127.0.0.1:5555"], "must be tcp://"),
+        (["drive", "tcp://127.0.0.1:5555", "--controller", "nowhere"], "MODULE:FACTORY"),
+        (["drive", "tcp://127.0.0.1:5555", "--controller", "drivers.steps:Nope"], "cannot load"),
     ],
 )
 def test_usage_errors(argv, message, capsys):
