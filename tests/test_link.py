@@ -413,3 +413,12 @@ def test_lockstep_link_gives_exactly_the_in_process_episode():
         assert f.sensor.t == sf.t
         assert np.array_equal(np.array(f.truth.robot), state[[0, 1, 4, 2, 3, 5]])
     assert frames[-1].episode.outcome == ep.outcome and frames[-1].episode.time == ep.time
+
+
+def test_conformance_without_a_peer_fails_the_handshake_and_runs_nothing_else():
+    checks = run_conformance("tcp://127.0.0.1:1", timeout=0.2)
+    assert [(c.name, c.passed) for c in checks] == [
+        ("handshake", False),
+        ("(remaining checks)", False),
+    ]
+    assert "no valid welcome within 0.2 s" in checks[0].detail

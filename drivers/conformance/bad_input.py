@@ -1,4 +1,5 @@
-"""The battery of bad input: messages every robot-side peer must drop and count, none applied.
+"""Bad input: the battery of messages every robot-side peer must drop and count, none
+applied, and the two checks that send it (``bad_input_counted``, ``bad_input_survival``).
 
 Each is named (the names appear in the ``bad_input_counted`` check's detail). The bad commands
 carry seqs from ``link.seq + 1000`` up (and one at 2^64 - 1), so that a frame echoing one of
@@ -9,7 +10,8 @@ import math
 from typing import Any
 
 from drivers import protocol as P
-from drivers.conformance.client import RawLink
+from drivers.conformance.client import RawLink, frame_where, is_msg
+from drivers.conformance.session import Result, Session
 from tribots.core.types import DriveCommand
 
 BAD_SEQ_OFFSET = 1000
@@ -52,3 +54,36 @@ def bad_inputs(link: RawLink) -> list[tuple[str, bytes | list[bytes]]]:
         ("deep nesting", P.pack(cmd(base + 9, face=nested))),
         ("two-part message", [P.pack(cmd(base + 10)), b"x"]),
     ]
+
+
+def bad_input_counted(s: Session) -> Result:
+    link = s.link
+    pseq = link.ping()
+    got = link.wait(is_msg(P.Pong, seq=pseq), s.timeout, since=link.mark())
+    d0 = got[1].dropped if got else None  # type: ignore[union-attr]
+    battery = bad_inputs(link)
+    s.bad_seqs = {link.seq + BAD_SEQ_OFFSET + k for k in range(100)} | {2**64 - 1}
+    s.mark = mark = link.mark()
+    for _, data in battery:
+        link.raw(data)
+    pseq = link.ping()
+    got = link.wait(is_msg(P.Pong, seq=pseq), s.timeout, since=mark)
+    d1 = got[1].dropped if got else None  # type: ignore[union-attr]
+    counted = d0 is not None and d1 is not None and d1 - d0 >= len(battery)
+    return counted, (
+        f"{len(battery)} bad messages ({', '.join(n for n, _ in battery)}): the dropped count "
+        f"in pongs went {d0} -> {d1}"
+    )
+
+
+def bad_input_survival(s: Session) -> Result:
+    link = s.link
+    last = link.command(DriveCommand(0.5, 0.0))
+    got = link.wait(frame_where(lambda f: f.cmd_seq == last), s.timeout, since=s.mark)
+    applied = [m.cmd_seq for _, m in link.log if isinstance(m, P.Frame) and m.cmd_seq in s.bad_seqs]
+    ok = got is not None and not applied
+    return ok, (
+        "the peer goes on: none of the bad commands was taken, the next valid one was"
+        if ok
+        else f"after bad input: valid command taken {got is not None}, bad ones taken {applied}"
+    )

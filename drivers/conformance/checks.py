@@ -1,51 +1,23 @@
 """The checks of the conformance kit, one function each, in the order they run (:data:`CHECKS`).
 
-A check takes the :class:`Session` and returns ``(passed, detail)`` (``passed`` None: skipped),
-or None when it does not apply to this peer at all (``lockstep`` on a real-time peer and
-``frame_rate`` on a lockstep one). Checks run in order on one session and some leave what the
-next one needs in it (the welcome, the frames seen, a position in the log).
+A check takes the :class:`~drivers.conformance.session.Session` and returns ``(passed,
+detail)`` (``passed`` None: skipped), or None when it does not apply to this peer at all
+(``lockstep`` on a real-time peer and ``frame_rate`` on a lockstep one). Checks run in order
+on one session and some leave what the next one needs in it (the welcome, the frames seen, a
+position in the log). The checks of bad input are in :mod:`drivers.conformance.bad_input`,
+beside their battery.
 """
 
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 from drivers import protocol as P
-from drivers.conformance.bad_input import BAD_SEQ_OFFSET, bad_inputs
-from drivers.conformance.client import RawLink, frame_where, is_msg
+from drivers.conformance.bad_input import bad_input_counted, bad_input_survival
+from drivers.conformance.client import frame_where, is_msg
+from drivers.conformance.session import Result, Session
 from tribots.core.types import DriveCommand
-
-Result = tuple[bool | None, str]
-
-
-@dataclass
-class Session:
-    """What the checks share: how to open a link, the link in use, the peer's welcome, and
-    what one check leaves for the next."""
-
-    new_link: Callable[[], RawLink]
-    timeout: float
-    amend: Callable[[str, bool, str], None]
-    """Change the result of a check already run (a later check can see it was wrong)."""
-    link: RawLink = field(init=False)
-    welcome: P.Welcome | None = None
-    stranger: RawLink | None = None
-    """A link that sent a command before hello (``hello_required``)."""
-    stranger_seq: int = -1
-    frames: list[tuple[float, P.Frame]] = field(default_factory=list)
-    mark: int = 0
-    """A position in the link's log, left by a check for the next."""
-    t_last: float = 0.0
-    """When the last command before the watchdog's silence was sent."""
-    bad_seqs: set[int] = field(default_factory=set)
-
-    @property
-    def w(self) -> P.Welcome:
-        assert self.welcome is not None
-        return self.welcome
-
 
 # ----------------------------------------------------------------------------- session
 
@@ -240,42 +212,6 @@ def watchdog_resume(s: Session) -> Result:
         "the next valid command restarts the motors (status and frames say so)"
         if ok
         else "no status 'motors running', or no frame with motors running, after a command"
-    )
-
-
-# ----------------------------------------------------------------------------- bad input
-
-
-def bad_input_counted(s: Session) -> Result:
-    link = s.link
-    pseq = link.ping()
-    got = link.wait(is_msg(P.Pong, seq=pseq), s.timeout, since=link.mark())
-    d0 = got[1].dropped if got else None  # type: ignore[union-attr]
-    battery = bad_inputs(link)
-    s.bad_seqs = {link.seq + BAD_SEQ_OFFSET + k for k in range(100)} | {2**64 - 1}
-    s.mark = mark = link.mark()
-    for _, data in battery:
-        link.raw(data)
-    pseq = link.ping()
-    got = link.wait(is_msg(P.Pong, seq=pseq), s.timeout, since=mark)
-    d1 = got[1].dropped if got else None  # type: ignore[union-attr]
-    counted = d0 is not None and d1 is not None and d1 - d0 >= len(battery)
-    return counted, (
-        f"{len(battery)} bad messages ({', '.join(n for n, _ in battery)}): the dropped count "
-        f"in pongs went {d0} -> {d1}"
-    )
-
-
-def bad_input_survival(s: Session) -> Result:
-    link = s.link
-    last = link.command(DriveCommand(0.5, 0.0))
-    got = link.wait(frame_where(lambda f: f.cmd_seq == last), s.timeout, since=s.mark)
-    applied = [m.cmd_seq for _, m in link.log if isinstance(m, P.Frame) and m.cmd_seq in s.bad_seqs]
-    ok = got is not None and not applied
-    return ok, (
-        "the peer goes on: none of the bad commands was taken, the next valid one was"
-        if ok
-        else f"after bad input: valid command taken {got is not None}, bad ones taken {applied}"
     )
 
 
