@@ -31,6 +31,7 @@ from tribots.core.constants import (
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
 )
+from tribots.core.latency import CommandsInFlight
 from tribots.core.model import orientation_step, wrap_angle
 from tribots.core.state import (
     BSPEED,
@@ -46,7 +47,7 @@ from tribots.core.state import (
     RY,
     STATE_SIZE,
 )
-from tribots.core.steering import catch_kernel
+from tribots.core.steering import catch_directions, catch_planned
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [
@@ -390,15 +391,17 @@ class CatchIntercept(Behaviour):
         self.command_delay_cycles = command_delay_cycles
         self.observation_delay_cycles = observation_delay_cycles
         self._obs = np.zeros((1, STATE_SIZE))
+        self._rows = np.zeros((1, STATE_SIZE))
+        self._predicted = np.zeros((1, STATE_SIZE))
         self._active = np.ones(1, dtype=np.bool_)
         self._out = np.zeros((1, 2))
-        h = command_delay_cycles + observation_delay_cycles
-        self._past = np.zeros((1, h, 2))
-        """The accelerations sent, oldest first (zero: nothing acted before the first)."""
-        self._n_sent = 0
-        # load the kernel now (a row that is not active), not on the first tick
+        self._in_flight = CommandsInFlight(1, command_delay_cycles, observation_delay_cycles)
+        """The accelerations sent (zero: nothing acted before the first)."""
+        # load the kernels now (a row that is not active), not on the first tick
         self._active[0] = False
-        catch_kernel(self._obs, self._active, self._past, h, self.v_max, self.horizon, self._out)
+        catch_directions(self._obs, self._active, self._rows)
+        self._in_flight.predict(self._rows, self._active, self.v_max, self._predicted)
+        catch_planned(self._rows, self._active, self.v_max, self.horizon, self._out)
         self._active[0] = True
 
     def _ok(self, world: WorldState, angle: float, slow: float) -> bool:
@@ -425,12 +428,8 @@ class CatchIntercept(Behaviour):
         return self._ok(world, self.max_angle + self.release_margin, self.slow_speed)
 
     def sent(self, command: DriveCommand, world: WorldState) -> None:
-        h = self._past.shape[1]
-        if h:
-            r = world.robot
-            self._past[0, :-1] = self._past[0, 1:]
-            self._past[0, -1] = drive_acceleration(command, r.vx, r.vy)
-        self._n_sent += 1
+        r = world.robot
+        self._in_flight.issued(np.asarray(drive_acceleration(command, r.vx, r.vy)))
 
     def command(self, world: WorldState) -> DriveCommand:
         if usable(world) is not None:
@@ -450,12 +449,12 @@ class CatchIntercept(Behaviour):
         row[BUX] = b.vx / s if s > 0.0 else 0.0
         row[BUY] = b.vy / s if s > 0.0 else 0.0
         row[BSPEED] = s
-        h = self._past.shape[1]
-        # the commands acting from the observed state until this one does: the newest ones
-        first = h - self.command_delay_cycles - min(self._n_sent, self.observation_delay_cycles)
-        catch_kernel(
-            self._obs, self._active, self._past, first, self.v_max, self.horizon, self._out
-        )
+        catch_directions(self._obs, self._active, self._rows)
+        rows = self._rows
+        if self._in_flight.depth:
+            self._in_flight.predict(rows, self._active, self.v_max, self._predicted)
+            rows = self._predicted
+        catch_planned(rows, self._active, self.v_max, self.horizon, self._out)
         return DriveCommand(float(self._out[0, 0]), float(self._out[0, 1]), face=(b.x, b.y))
 
 

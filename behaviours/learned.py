@@ -19,7 +19,7 @@ With ``gated = false`` the behaviour plays the policy wherever there is a ball (
 alone, as ``tribots eval`` scores it; for comparisons).
 
 A policy trained with latency compensation (its file says ``compensate``) decides on the state
-predicted, with the model (``tribots.learning.qlearn.predict_rows``, as in training), through the
+predicted, with the model (``tribots.core.latency``, as the batch scorer), through the
 commands in flight to the time its command takes effect, when the behaviour is configured with
 the delays (``command_delay_cycles``, ``observation_delay_cycles``; the commands in flight are
 those reported through :meth:`~behaviours.base.Behaviour.sent`). With a world model that
@@ -35,6 +35,7 @@ from behaviours.base import Behaviour, describe_path, drive_acceleration, resolv
 from behaviours.handcoded import DEFAULT_V_MAX
 from tribots.core.approx import features, q_values
 from tribots.core.constants import ACTION_CYCLES
+from tribots.core.latency import CommandsInFlight
 from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
@@ -43,7 +44,6 @@ from tribots.core.mdp import (
     mdp_state,
     mirror_action,
 )
-from tribots.core.model import predict_rows
 from tribots.core.policyfile import PolicyFile, PolicyFileError, load_policy_file
 from tribots.core.state import (
     BSPEED,
@@ -169,10 +169,9 @@ class LearnedIntercept(Behaviour):
         self.command_delay_cycles = command_delay_cycles
         self.observation_delay_cycles = observation_delay_cycles
         self.compensate = bool(getattr(self.pf, "compensate", False))
-        h = command_delay_cycles + observation_delay_cycles if self.compensate else 0
-        self._past = np.zeros((1, h, 2))
-        """The accelerations sent, oldest first, for a compensating policy's prediction."""
-        self._n_sent = 0
+        delays = (command_delay_cycles, observation_delay_cycles) if self.compensate else (0, 0)
+        self._in_flight = CommandsInFlight(1, *delays)
+        """The accelerations sent, for a compensating policy's prediction."""
         self._row = np.zeros((1, STATE_SIZE))
         self._pred = np.zeros((1, STATE_SIZE))
         self._one = np.ones(1, dtype=np.bool_)
@@ -210,7 +209,7 @@ class LearnedIntercept(Behaviour):
         mirror_action(0)
         action_acceleration(0, 1.0, 0.0)
         self._one[0] = False
-        predict_rows(self._row, self._one, self._past, 0, self.v_max, self._pred)
+        self._in_flight.predict(self._row, self._one, self.v_max, self._pred)
         self._one[0] = True
 
     def parameters(self) -> dict[str, object]:
@@ -262,8 +261,7 @@ class LearnedIntercept(Behaviour):
     def _decision_state(self, world: WorldState, u: tuple[float, float]) -> tuple[float, float]:
         """Fill ``self._x`` with the state the policy decides on (predicted to when the command
         acts, for a compensating policy with delays); return the ball direction there."""
-        h = self._past.shape[1]
-        if not h:
+        if not self._in_flight.depth:
             self._fill(world, u, self._x)
             return u
         r = world.robot
@@ -274,9 +272,7 @@ class LearnedIntercept(Behaviour):
         row[BX], row[BY] = b.x, b.y
         row[BUX], row[BUY] = u
         row[BSPEED] = math.hypot(b.vx, b.vy)
-        # from the observed state until this command acts: the newest commands sent
-        first = h - self.command_delay_cycles - min(self._n_sent, self.observation_delay_cycles)
-        predict_rows(self._row, self._one, self._past, first, self.v_max, self._pred)
+        self._in_flight.predict(self._row, self._one, self.v_max, self._pred)
         p = self._pred[0]
         mdp_state(p[BX] - p[RX], p[BY] - p[RY], p[RVX], p[RVY], p[BUX], p[BUY], p[BSPEED], self._x)
         return float(p[BUX]), float(p[BUY])
@@ -331,11 +327,8 @@ class LearnedIntercept(Behaviour):
         self._k = 0
 
     def sent(self, command: DriveCommand, world: WorldState) -> None:
-        if self._past.shape[1]:
-            r = world.robot
-            self._past[0, :-1] = self._past[0, 1:]
-            self._past[0, -1] = drive_acceleration(command, r.vx, r.vy)
-        self._n_sent += 1
+        r = world.robot
+        self._in_flight.issued(np.asarray(drive_acceleration(command, r.vx, r.vy)))
         b = world.ball
         if b is not None:
             s = math.hypot(b.vx, b.vy)

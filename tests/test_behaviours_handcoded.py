@@ -104,7 +104,7 @@ def test_catch_commands_the_kernel():
         c = CatchIntercept(v_max=preset.v_max, horizon=preset.max_time)
         w = world_state_from_row(row, 0.0)
         cmd = c.command(w)
-        catch_kernel(row[None, :], np.ones(1, bool), np.zeros((1, 0, 2)), 0, 2.5, 3.0, out)
+        catch_kernel(row[None, :], np.ones(1, bool), 2.5, 3.0, out)
         assert cmd.ax == pytest.approx(out[0, 0], abs=1e-9)
         assert cmd.ay == pytest.approx(out[0, 1], abs=1e-9)
         assert cmd.face == (row[6], row[7])
@@ -115,8 +115,8 @@ def test_catch_keeps_the_commands_in_flight():
     w = rolling_at_robot()
     for k in range(6):
         c.sent(DriveCommand(0.5 * k, 0.0), w)
-    assert c._past.shape == (1, 4, 2)
-    assert c._past[0, :, 0].tolist() == [1.0, 1.5, 2.0, 2.5]
+    assert c._in_flight.accelerations.shape == (1, 4, 2)
+    assert c._in_flight.accelerations[0, :, 0].tolist() == [1.0, 1.5, 2.0, 2.5]
     before = c.command(w)
     c2 = CatchIntercept(command_delay_cycles=3, observation_delay_cycles=1)
     assert c2.command(w) != before  # the prediction through the commands in flight matters

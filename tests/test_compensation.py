@@ -6,8 +6,8 @@ import numpy as np
 from sim import BatchSim, get_preset, make_cases
 from tribots.core.approx import FunctionMap
 from tribots.core.constants import ACTION_CYCLES
+from tribots.core.latency import predict_rows
 from tribots.core.mdp import N_ACTIONS
-from tribots.core.model import predict_rows
 from tribots.learning.batch_policy import LearnedPolicy
 from tribots.learning.train import paper_map, train
 

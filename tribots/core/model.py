@@ -14,7 +14,6 @@ from numba import njit
 
 from tribots.core.constants import (
     BALL_DECEL,
-    CYCLE_STEPS,
     HEADING_GAIN,
     OMEGA_DOT_MAX,
     OMEGA_MAX,
@@ -178,26 +177,3 @@ def motion_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> None:
         ay,
         v_max,
     )
-
-
-@njit(cache=True)
-def predict_rows(
-    obs: np.ndarray,
-    active: np.ndarray,
-    issued: np.ndarray,
-    first: int,
-    v_max: float,
-    out: np.ndarray,
-) -> None:
-    """Predict each active row of ``obs`` through the commands ``issued[i, first:]``.
-
-    Each command acts for one control cycle, oldest first; rows of ended episodes are copied.
-    This is the latency compensation of a controller that knows its own recent commands.
-    """
-    for i in range(obs.shape[0]):
-        out[i, :] = obs[i]
-        if not active[i]:
-            continue
-        for j in range(first, issued.shape[1]):
-            for _ in range(CYCLE_STEPS):
-                motion_step(out[i], issued[i, j, 0], issued[i, j, 1], v_max)

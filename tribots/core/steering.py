@@ -17,12 +17,10 @@ from tribots.core.constants import (
     BALL_RADIUS,
     CONTACT_FRONT_DISTANCE,
     CYCLE_DT,
-    CYCLE_STEPS,
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
     ROBOT_RADIUS,
 )
-from tribots.core.model import ball_roll_step, robot_velocity_step
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
 
 
@@ -77,8 +75,8 @@ def naive_kernel(obs: np.ndarray, active: np.ndarray, v_max: float, out: np.ndar
 # Within CATCH_TERMINAL_GAP of a touch a velocity tracker takes over: the ball's velocity plus
 # CATCH_TERMINAL_CLOSING_SPEED towards the ball, so that the timing errors of the last plan do
 # not show in the relative speed at the touch.
-# With delays the state is first predicted, with the model, to the time the command takes
-# effect, through the commands already issued.
+# With delays the caller predicts the rows to the time the command takes effect
+# (tribots.core.latency), after catch_directions and before catch_planned.
 
 CATCH_CLOSING_SPEED = 0.35
 """Speed (m/s) at which a plan has the ball close on the front face at the meeting time."""
@@ -212,59 +210,80 @@ def _catch_plan(
 
 
 @njit(cache=True)
+def catch_directions(obs: np.ndarray, active: np.ndarray, out: np.ndarray) -> None:
+    """``out`` = the rows of ``obs`` as ``catch`` plans on them: the ball's direction of motion
+    made unit, or zero with the speed for a ball without one. Non-finite rows are copied as
+    they are (the planner commands nothing for them).
+
+    A caller that predicts the rows to command time (:mod:`tribots.core.latency`) does it on
+    these, so that the prediction and the plan use the very same direction.
+    """
+    for i in range(obs.shape[0]):
+        out[i, :] = obs[i]
+        if not active[i]:
+            continue
+        o = obs[i]
+        ux = o[BUX]
+        uy = o[BUY]
+        s = o[BSPEED]
+        if not math.isfinite(o[RX] + o[RY] + o[RVX] + o[RVY] + o[BX] + o[BY] + ux + uy + s):
+            continue
+        un = math.sqrt(ux * ux + uy * uy)
+        if un > 1e-12 and s > 0.0:
+            out[i, BUX] = ux / un
+            out[i, BUY] = uy / un
+        else:
+            out[i, BUX] = 0.0
+            out[i, BUY] = 0.0
+            out[i, BSPEED] = 0.0
+
+
+@njit(cache=True)
 def catch_kernel(
     obs: np.ndarray,
     active: np.ndarray,
-    past: np.ndarray,
-    first: int,
     v_max: float,
     horizon: float,
     out: np.ndarray,
 ) -> None:
     """Commands of the ``catch`` policy for every active row of ``obs`` into ``out``.
 
-    ``past[i, first:]`` are the accelerations that act on row ``i``, one per control cycle, from
-    the observed state until the command issued now takes effect (none without delays); the
-    state is predicted through them with the model before planning. ``horizon`` is the latest
-    meeting time considered (s).
+    The rows are the state the command is for (with delays: predicted to the moment it takes
+    effect, by the caller). ``horizon`` is the latest meeting time considered (s).
     """
+    rows = np.empty_like(obs)
+    catch_directions(obs, active, rows)
+    catch_planned(rows, active, v_max, horizon, out)
+
+
+@njit(cache=True)
+def catch_planned(
+    rows: np.ndarray,
+    active: np.ndarray,
+    v_max: float,
+    horizon: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`catch_kernel` on rows that :func:`catch_directions` made (and a caller may have
+    predicted since): the plan without the directions made unit again."""
     step = CATCH_COARSE * CYCLE_DT
     n_coarse = max(1, int(math.ceil(horizon / step - 1e-9)))
-    for i in range(obs.shape[0]):
+    for i in range(rows.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
         if not active[i]:
             continue
-        px = obs[i, RX]
-        py = obs[i, RY]
-        vx = obs[i, RVX]
-        vy = obs[i, RVY]
-        bx = obs[i, BX]
-        by = obs[i, BY]
-        ux = obs[i, BUX]
-        uy = obs[i, BUY]
-        s = obs[i, BSPEED]
+        px = rows[i, RX]
+        py = rows[i, RY]
+        vx = rows[i, RVX]
+        vy = rows[i, RVY]
+        bx = rows[i, BX]
+        by = rows[i, BY]
+        ux = rows[i, BUX]
+        uy = rows[i, BUY]
+        s = rows[i, BSPEED]
         if not math.isfinite(px + py + vx + vy + bx + by + ux + uy + s):
             continue
-        un = math.sqrt(ux * ux + uy * uy)
-        if un > 1e-12 and s > 0.0:
-            ux /= un
-            uy /= un
-        else:
-            ux = 0.0
-            uy = 0.0
-            s = 0.0
-        # predict the state at the time the command takes effect
-        for j in range(first, past.shape[1]):
-            ax = past[i, j, 0]
-            ay = past[i, j, 1]
-            for _ in range(CYCLE_STEPS):
-                vx, vy = robot_velocity_step(vx, vy, ax, ay, v_max)
-                px += vx * PHYSICS_DT
-                py += vy * PHYSICS_DT
-                s, d = ball_roll_step(s)
-                bx += ux * d
-                by += uy * d
         rx = bx - px
         ry = by - py
         dist = math.sqrt(rx * rx + ry * ry)

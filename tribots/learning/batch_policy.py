@@ -7,6 +7,7 @@ from numba import njit
 
 from tribots.core.approx import FunctionMap, features, q_values
 from tribots.core.constants import ACTION_CYCLES
+from tribots.core.latency import CommandsInFlight
 from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
@@ -16,7 +17,6 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
-from tribots.core.model import predict_rows
 from tribots.core.state import BUX, BUY
 
 if TYPE_CHECKING:
@@ -41,9 +41,7 @@ class LearnedPolicy:
         self.name = name
         self._out = np.zeros((0, 2))
         self._v_max = 0.0
-        self._command_delay = 0
-        self._observation_delay = 0
-        self._issued = np.zeros((0, 0, 2))
+        self._in_flight = CommandsInFlight(0, 0, 0)
         self._pred = np.zeros((0, 0))
 
     @classmethod
@@ -54,23 +52,21 @@ class LearnedPolicy:
     def reset(self, preset: "Preset", n: int) -> None:
         self._out = np.zeros((n, 2))
         self._v_max = preset.v_max
-        self._command_delay = preset.command_delay_cycles
-        self._observation_delay = preset.observation_delay_cycles
-        h = self._command_delay + self._observation_delay if self.compensate else 0
-        self._issued = np.zeros((n, h, 2))
+        if self.compensate:
+            delays = (preset.command_delay_cycles, preset.observation_delay_cycles)
+        else:
+            delays = (0, 0)
+        self._in_flight = CommandsInFlight(n, *delays)
 
     def act(self, obs: np.ndarray, active: np.ndarray, cycle: int) -> np.ndarray:
-        h = self._issued.shape[1]
+        in_flight = self._in_flight
         if cycle % ACTION_CYCLES == 0:
             m = self.qmap
             state = obs
-            if h:
-                # from the observed state (min(cycle, observation delay) cycles old) until this
-                # command acts (command delay cycles from now): the newest commands issued
-                first = h - self._command_delay - min(cycle, self._observation_delay)
+            if in_flight.depth:
                 if self._pred.shape != obs.shape:
                     self._pred = np.empty_like(obs)
-                predict_rows(obs, active, self._issued, first, self._v_max, self._pred)
+                in_flight.predict(obs, active, self._v_max, self._pred)
                 state = self._pred
             greedy_actions(
                 m.kind,
@@ -83,9 +79,7 @@ class LearnedPolicy:
                 active,
                 self._out,
             )
-        if h:
-            self._issued[:, :-1] = self._issued[:, 1:]
-            self._issued[:, -1] = self._out
+        in_flight.issued(self._out)
         return self._out
 
 
