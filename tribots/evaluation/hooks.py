@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from behaviours.ticker import LeafUsage
 from tribots.core.types import DriveCommand, WorldState
 from tribots.runtime.loop import LinkError
 
@@ -43,23 +44,31 @@ class Start:
 
 
 class _Episode:
+    """One episode as the hooks see it: the leaf in control tick by tick (counted as the tree
+    ticker counts it, :class:`behaviours.ticker.LeafUsage`) and the path for the pictures."""
+
     def __init__(self, index: int, start: Start, reset_seq: int) -> None:
         self.index = index
         self.start = start
         self.reset_seq = reset_seq
-        self.usage: Counter[str] = Counter()
-        self.switches = 0
-        self.last: str | None = None
-        self.ticks = 0
+        self.leaves = LeafUsage()
         self.track: list[tuple[float, float, float, float, int]] = []
         self.names: list[str] = []
 
+    @property
+    def usage(self) -> Counter[str]:
+        return self.leaves.ticks
+
+    @property
+    def switches(self) -> int:
+        return self.leaves.switches
+
+    @property
+    def ticks(self) -> int:
+        return self.leaves.total
+
     def tick(self, leaf: str, robot: tuple[float, float], ball: tuple[float, float]) -> None:
-        self.usage[leaf] += 1
-        self.ticks += 1
-        if self.last is not None and leaf != self.last:
-            self.switches += 1
-        self.last = leaf
+        self.leaves.count(leaf)
         if leaf not in self.names:
             self.names.append(leaf)
         self.track.append((robot[0], robot[1], ball[0], ball[1], self.names.index(leaf)))
@@ -198,7 +207,7 @@ class FreeRunHook:
         if self.ep.ticks < self.keep:
             self.ep.tick(leaf, robot, ball)
         else:
-            self.ep.usage[leaf] += 1
+            self.ep.leaves.count(leaf)  # counted, not drawn
 
     def idle(self) -> None:
         pass

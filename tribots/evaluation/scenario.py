@@ -1,7 +1,7 @@
 """The scenario runner: a behaviour tree against the single-episode simulator.
 
 Each control cycle: the *world source* turns the episode into the ``WorldState`` the tree
-sees, the tree decides (``root.command``), is told what was sent (``root.sent``), and the
+sees, the tree decides (:class:`behaviours.ticker.TreeTicker`, as on the robot), and the
 command's acceleration (:func:`behaviours.base.drive_acceleration`) drives the episode for one
 cycle. No network, no filters: for tests, and to compare trees on the same test cases.
 
@@ -26,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.ticker import TreeTicker
 from sim.batch import Episode
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import Preset
@@ -44,9 +45,6 @@ __all__ = [
     "run_episode",
     "run_scenarios",
 ]
-
-FORCED_STOP = "(stop)"
-"""Usage key of the ticks where no option was invocable and the root commanded a stop."""
 
 
 class WorldSource(Protocol):
@@ -168,37 +166,23 @@ def run_episode(
     """Tick ``root`` against ``episode`` until it ends."""
     source = source if source is not None else TruthSource()
     source.reset(episode)
-    usage: Counter[str] = Counter()
-    switches = 0
-    last = None
+    ticker = TreeTicker(root)
     tick_ns: list[int] = []
-    world = None
     perf = time.perf_counter_ns
     while not episode.done:
         world = source.world(episode)
-        if not usage:
-            root.gain_control(world)  # the controller hands the root control ...
         t0 = perf()
-        cmd = root.command(world)
-        root.sent(cmd, world)
+        cmd = ticker.tick(world)
         if timed:
             tick_ns.append(perf() - t0)
-        trace = getattr(root, "last_trace", None)
-        leaf = (trace.leaf if trace is not None else root.name) or FORCED_STOP
-        usage[leaf] += 1
-        if leaf != last and last is not None:
-            switches += 1
-        last = leaf
         acc = drive_acceleration(cmd, world.robot.vx, world.robot.vy)
         source.sent(cmd, acc)
         if on_tick is not None:
             on_tick(world, cmd, root)
         episode.step(*acc)
-    if world is not None:
-        root.lose_control(world)  # ... and takes it back at the end
-    return EpisodeResult(
-        episode.outcome, episode.time, sum(usage.values()), switches, dict(usage), tick_ns
-    )
+    ticker.stop()  # the root loses control at the end
+    u = ticker.usage
+    return EpisodeResult(episode.outcome, episode.time, u.total, u.switches, dict(u.ticks), tick_ns)
 
 
 @dataclass

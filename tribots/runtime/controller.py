@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.ticker import FORCED_STOP, TreeTicker
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 
@@ -35,9 +36,6 @@ __all__ = [
     "ControllerConfig",
     "controller_step",
 ]
-
-FORCED_STOP = "(stop)"
-"""Name of the ticks where no option was invocable and the root commanded a stop."""
 
 POLICIES = ("learned", "catch")
 """Policies that can be played alone instead of a tree (besides a policy file)."""
@@ -155,12 +153,11 @@ class Controller:
         self._wm_config = self.config.world_model_config()
         self._spare: tuple[Any, Behaviour] | None = None
         self.wm, self.tree = self._build()
-        self.leaf = FORCED_STOP
-        """The behaviour in control at the last decision."""
+        self.ticker = TreeTicker(self.tree)
+        """Ticks the tree: control, the decision trace, the leaf in control."""
         self.t_now = math.nan
         """The controller's "now" on the robot's clock at the last decision."""
         self.episodes = 0
-        self._first_tick = True
         self._episode_start = False
         self._last_t = -math.inf
 
@@ -177,11 +174,10 @@ class Controller:
     def reset(self) -> None:
         """A new episode: fresh world model and tree; the next frame is the state before any
         step."""
-        if not self._first_tick:
-            self.tree.lose_control(self._last_world)
+        self.ticker.stop()
         self.wm, self.tree = self._spare if self._spare is not None else self._build()
+        self.ticker = TreeTicker(self.tree)
         self._spare = None
-        self._first_tick = True
         self._episode_start = True
         self._last_t = -math.inf
         self.episodes += 1
@@ -204,17 +200,14 @@ class Controller:
         return wm.estimate(t_now)
 
     def decide(self, world: WorldState) -> DriveCommand:
-        """The tree's command in ``world``."""
-        tree = self.tree
-        if self._first_tick:
-            tree.gain_control(world)  # the controller hands the root control
-            self._first_tick = False
-        cmd = tree.command(world)
-        tree.sent(cmd, world)
-        trace = getattr(tree, "last_trace", None)
-        self.leaf = (trace.leaf if trace is not None else tree.name) or FORCED_STOP
-        self._last_world = world
-        return cmd
+        """The tree's command in ``world`` (the first decision of an episode hands the tree
+        control)."""
+        return self.ticker.tick(world)
+
+    @property
+    def leaf(self) -> str:
+        """The behaviour in control at the last decision (:data:`FORCED_STOP` before one)."""
+        return self.ticker.leaf
 
     def issued(self, cmd: DriveCommand, world: WorldState) -> None:
         """Tell the world model what the drive will do with the command sent."""

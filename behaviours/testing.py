@@ -1,0 +1,100 @@
+"""Test doubles for behaviour and tree authors, shipped with the package (as py_trees ships
+its scripted behaviours): world states built in one line, and a behaviour scripted from
+outside that counts what the tree did to it.
+
+    from behaviours.testing import Scripted, rolling_at_robot
+    a = Scripted("a", tag=1.0, inv=True)
+    root = PriorityArbitrator("root", [a, Stop()])
+    TreeTicker(root).tick(rolling_at_robot())
+    assert a.gains == 1 and a.commands == 1
+"""
+
+import math
+
+from behaviours.base import Behaviour
+from tribots.core.types import BallState, DriveCommand, RobotState, WorldState
+
+__all__ = ["Scripted", "rolling_at_robot", "world"]
+
+
+def world(
+    t: float = 0.0,
+    robot: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    ball: tuple[float, float, float, float] | None = (2.0, 0.0, -1.0, 0.0),
+    stale: bool = False,
+) -> WorldState:
+    """A world state: robot (x, y, heading, vx, vy, omega), ball (x, y, vx, vy) or None."""
+    return WorldState(
+        t=t,
+        robot=RobotState(*robot),
+        ball=None if ball is None else BallState(*ball),
+        stale=stale,
+    )
+
+
+def rolling_at_robot(d: float = 2.0, speed: float = 1.5, angle_deg: float = 0.0) -> WorldState:
+    """Robot at rest at the origin facing +x; ball at (d, 0) rolling at ``speed`` towards it,
+    ``angle_deg`` off straight."""
+    a = math.radians(angle_deg)
+    return world(ball=(d, 0.0, -speed * math.cos(a), speed * math.sin(a)))
+
+
+class Scripted(Behaviour):
+    """A behaviour whose invocation and commitment are set from outside; it counts its hooks
+    and the commands asked of it, and commands an acceleration that names it (``ax = tag``).
+
+    Args:
+        name: its name in the tree
+        tag: the acceleration ``ax`` it commands
+        inv: invocation answer
+        com: commitment answer (None: the same as ``inv``)
+    """
+
+    kind = "scripted"
+
+    def __init__(
+        self, name: str, tag: float = 0.0, inv: bool = False, com: bool | None = None
+    ) -> None:
+        super().__init__(name)
+        self.tag = tag
+        self.inv = inv
+        self.com = com
+        self.gains = 0
+        self.losses = 0
+        self.commands = 0
+        self.events: list[str] = []
+        """``gain`` and ``lose``, in the order they were called."""
+
+    def set(self, inv: bool, com: bool | None = None) -> "Scripted":
+        """New invocation and commitment answers; returns the behaviour."""
+        self.inv = inv
+        self.com = com
+        return self
+
+    def invocation(self, world: WorldState) -> bool:
+        if not self.inv:
+            self.why = f"{self.name} says no"
+        return self.inv
+
+    def commitment(self, world: WorldState) -> bool:
+        c = self.inv if self.com is None else self.com
+        if not c:
+            self.why = f"{self.name} gives up"
+        return c
+
+    def gain_control(self, world: WorldState) -> None:
+        self.gains += 1
+        self.events.append("gain")
+
+    def lose_control(self, world: WorldState) -> None:
+        self.losses += 1
+        self.events.append("lose")
+
+    def command(self, world: WorldState) -> DriveCommand:
+        self.commands += 1
+        return DriveCommand(self.tag, 0.0)
+
+    @property
+    def in_control(self) -> bool:
+        """Gained control more recently than it lost it."""
+        return self.gains - self.losses == 1
