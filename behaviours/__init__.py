@@ -2,25 +2,29 @@
 
 * :mod:`behaviours.base` -- the contract (:class:`Behaviour`), decision traces, input checks
 * :mod:`behaviours.arbitrator` -- :class:`PriorityArbitrator` (arbitrators nest)
-* :mod:`behaviours.handcoded` -- stop, approach a still ball, chase, catch, face the ball
+* :mod:`behaviours.ticker` -- :class:`TreeTicker`, what ticks a root each control cycle
+* :mod:`behaviours.handcoded` -- stop, approach a still ball, chase, face the ball
+* :mod:`behaviours.catch` -- :class:`CatchIntercept`, the ``catch`` planner as a behaviour
 * :mod:`behaviours.learned` -- :class:`LearnedIntercept`, a Q-learned policy file
 * :mod:`behaviours.registry` -- types by name: built-ins and ``tribots.behaviours`` plug-ins
 * :mod:`behaviours.config` -- trees as TOML files (:func:`load_tree`)
 * :mod:`behaviours.display` -- a tree and its decision as ASCII
+* :mod:`behaviours.testing` -- test doubles for plug-in authors (``Scripted``)
 
 Ticking a tree each control cycle::
 
-    root = load_tree()              # the default tree, or load_tree("my-tree.toml")
-    cmd = root.command(world)       # WorldState -> DriveCommand
-    root.sent(cmd, world)           # tell the behaviours what was sent
-    print("\\n".join(root.last_trace.lines()))
+    ticker = TreeTicker(load_tree())  # the default tree, or load_tree("my-tree.toml")
+    cmd = ticker.tick(world)          # WorldState -> DriveCommand
+    print("\\n".join(ticker.trace.lines()))
 """
 
 from behaviours.arbitrator import Option, PriorityArbitrator
 from behaviours.base import Behaviour, Passed, Trace
+from behaviours.catch import CatchIntercept
 from behaviours.config import ConfigError, load_config, load_tree
-from behaviours.handcoded import ApproachStillBall, CatchIntercept, ChaseBall, FaceBall, Stop
+from behaviours.handcoded import ApproachStillBall, ChaseBall, FaceBall, Stop
 from behaviours.learned import LearnedIntercept
+from behaviours.ticker import FORCED_STOP, TreeTicker
 
 __all__ = [
     "ApproachStillBall",
@@ -28,6 +32,7 @@ __all__ = [
     "CatchIntercept",
     "ChaseBall",
     "ConfigError",
+    "FORCED_STOP",
     "FaceBall",
     "LearnedIntercept",
     "Option",
@@ -35,6 +40,7 @@ __all__ = [
     "PriorityArbitrator",
     "Stop",
     "Trace",
+    "TreeTicker",
     "load_config",
     "load_tree",
 ]

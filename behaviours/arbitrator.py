@@ -16,11 +16,12 @@ committed or another option is invocable, and when it loses control itself it ta
 from its option. Each tick leaves a :class:`~behaviours.base.Trace` in ``last_trace``: the
 option chosen, why, and for each option passed over, why.
 
-Ticking a tree (what the control loop and the scenario runner do each cycle)::
+Ticking a tree is the job of :class:`behaviours.ticker.TreeTicker` (the control loop and the
+scenario runner both use it)::
 
-    cmd = root.command(world)      # decide and command
-    root.sent(cmd, world)          # tell every behaviour what was sent
-    root.last_trace.lines()        # why
+    ticker = TreeTicker(root)
+    cmd = ticker.tick(world)       # decide and command
+    ticker.trace.lines()           # why
 
 A command that is not a finite ``DriveCommand`` is replaced by a stop (and the trace says so),
 so a faulty option cannot send NaN to the drive.
@@ -115,10 +116,6 @@ class PriorityArbitrator(Behaviour):
             b = self.options[self.current].behaviour
             self.current = None
             b.lose_control(world)
-
-    def sent(self, command: DriveCommand, world: WorldState) -> None:
-        for o in self.options:
-            o.behaviour.sent(command, world)
 
     def command(self, world: WorldState) -> DriveCommand:
         opts = self.options

@@ -8,9 +8,10 @@ A behaviour is a small skill with logical constraints attached:
   control, once per control cycle
 * :meth:`Behaviour.gain_control` / :meth:`Behaviour.lose_control` -- called exactly once when an
   arbitrator hands control to the behaviour or takes it away
-* :meth:`Behaviour.sent` -- the command the controller actually sent this cycle, told to every
-  behaviour of the tree (a behaviour that predicts through its delays needs the commands in
-  flight, whoever chose them)
+
+A behaviour decides on the world it is given: predicting to the moment its command takes
+effect is the world model's job (``worldmodel``; offline, the world source's). The tree is
+ticked by :class:`behaviours.ticker.TreeTicker`.
 
 Arbitrators (:mod:`behaviours.arbitrator`) are behaviours too, so hierarchies nest. A behaviour
 never raises on bad input: a ``WorldState`` with NaN, without a ball or marked stale is simply
@@ -118,10 +119,6 @@ class Behaviour:
 
     def lose_control(self, world: WorldState) -> None:
         """Called once when an arbitrator takes control away (or the tree is shut down)."""
-
-    def sent(self, command: DriveCommand, world: WorldState) -> None:
-        """The command the controller sent this cycle (from whichever behaviour), and the world
-        it was decided in. Arbitrators pass it on to all their options."""
 
     # -- introspection (printing the tree, listing parameters) -------------------------------
 

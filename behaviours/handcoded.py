@@ -3,9 +3,9 @@
 * :class:`Stop` -- brake to rest; always invocable, the lowest priority of every tree.
 * :class:`ApproachStillBall` -- drive to a ball lying still and touch it softly with the face.
 * :class:`ChaseBall` -- follow a ball rolling away and close in on it from behind.
-* :class:`CatchIntercept` -- the ``catch`` controller of :mod:`tribots.core.steering` (the
-  baseline the learned policy is measured against) as a behaviour, with its delay prediction.
 * :class:`FaceBall` -- stop and let the orientation controller turn the robot to the ball.
+
+``catch`` (:class:`behaviours.catch.CatchIntercept`) has a module of its own.
 
 Every drive command carries ``face`` = the ball, so the robot's orientation controller (the
 spec's, :func:`tribots.core.model.orientation_step`) keeps the front face on the ball. The soft
@@ -19,9 +19,8 @@ everything else is SI.
 
 import math
 
-import numpy as np
-
-from behaviours.base import Behaviour, drive_acceleration, usable
+from behaviours.base import Behaviour, usable
+from behaviours.params import degrees, positive, require
 from tribots.core.constants import (
     A_MAX,
     BALL_DECEL,
@@ -31,29 +30,12 @@ from tribots.core.constants import (
     INTERCEPT_MAX_REL_SPEED,
     PHYSICS_DT,
 )
-from tribots.core.latency import CommandsInFlight
 from tribots.core.model import orientation_step, wrap_angle
-from tribots.core.state import (
-    BSPEED,
-    BUX,
-    BUY,
-    BX,
-    BY,
-    HEADING,
-    OMEGA,
-    RVX,
-    RVY,
-    RX,
-    RY,
-    STATE_SIZE,
-)
-from tribots.core.steering import catch_directions, catch_planned
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [
     "DEFAULT_V_MAX",
     "ApproachStillBall",
-    "CatchIntercept",
     "ChaseBall",
     "FaceBall",
     "Stop",
@@ -65,23 +47,6 @@ __all__ = [
 DEFAULT_V_MAX = 2.5
 """Robot speed limit (m/s) the behaviours assume unless configured: the Tribots robot's, as in
 the ``lattice`` and ``delay`` presets."""
-
-
-def _check(cond: bool, what: str) -> None:
-    if not cond:
-        raise ValueError(what)
-
-
-def _positive(name: str, v: float) -> float:
-    v = float(v)
-    _check(math.isfinite(v) and v > 0.0, f"{name} must be a positive number, got {v!r}")
-    return v
-
-
-def _angle(name: str, v: float, hi: float = 180.0) -> float:
-    v = float(v)
-    _check(0.0 <= v <= hi, f"{name} must be between 0 and {hi:g} degrees, got {v!r}")
-    return v
 
 
 def _face(world: WorldState) -> tuple[float, float] | None:
@@ -178,6 +143,21 @@ def heading_error_after(world: WorldState, cycles: int = 1) -> float:
     return abs(wrap_angle(bearing - h))
 
 
+def _soft_approach_parameters(
+    b: Behaviour, closing_speed: float, braking: float, v_max: float, time_constant: float
+) -> None:
+    """Check and keep the parameters of :func:`soft_approach` on the behaviour ``b``."""
+    b.closing_speed = positive("closing_speed", closing_speed)
+    require(
+        b.closing_speed < INTERCEPT_MAX_REL_SPEED,
+        f"closing_speed must be below {INTERCEPT_MAX_REL_SPEED} m/s (the intercept's limit),"
+        f" got {closing_speed}",
+    )
+    b.braking = positive("braking", braking)
+    b.v_max = positive("v_max", v_max)
+    b.time_constant = positive("time_constant", time_constant)
+
+
 def _warm_orientation() -> None:
     """Call the numba kernels once, so that the first real tick does not pay for loading them
     from the cache (that takes ~100 ms, more than two control cycles)."""
@@ -226,21 +206,13 @@ class ApproachStillBall(Behaviour):
         time_constant: float = 0.1,
     ) -> None:
         super().__init__(name)
-        self.still_speed = _positive("still_speed", still_speed)
-        self.release_speed = _positive("release_speed", release_speed)
-        _check(
+        self.still_speed = positive("still_speed", still_speed)
+        self.release_speed = positive("release_speed", release_speed)
+        require(
             self.release_speed >= self.still_speed,
             f"release_speed ({release_speed}) must be >= still_speed ({still_speed})",
         )
-        self.closing_speed = _positive("closing_speed", closing_speed)
-        _check(
-            self.closing_speed < INTERCEPT_MAX_REL_SPEED,
-            f"closing_speed must be below {INTERCEPT_MAX_REL_SPEED} m/s (the intercept's limit),"
-            f" got {closing_speed}",
-        )
-        self.braking = _positive("braking", braking)
-        self.v_max = _positive("v_max", v_max)
-        self.time_constant = _positive("time_constant", time_constant)
+        _soft_approach_parameters(self, closing_speed, braking, v_max, time_constant)
 
     def _still(self, world: WorldState, limit: float) -> bool:
         why = usable(world)
@@ -294,21 +266,14 @@ class ChaseBall(Behaviour):
         time_constant: float = 0.1,
     ) -> None:
         super().__init__(name)
-        self.min_speed = _positive("min_speed", min_speed)
-        self.max_angle = _angle("max_angle", max_angle, 90.0)
-        self.release_angle = _angle("release_angle", release_angle, 90.0)
-        _check(
+        self.min_speed = positive("min_speed", min_speed)
+        self.max_angle = degrees("max_angle", max_angle, 90.0)
+        self.release_angle = degrees("release_angle", release_angle, 90.0)
+        require(
             self.release_angle >= self.max_angle,
             f"release_angle ({release_angle}) must be >= max_angle ({max_angle})",
         )
-        self.closing_speed = _positive("closing_speed", closing_speed)
-        _check(
-            self.closing_speed < INTERCEPT_MAX_REL_SPEED,
-            f"closing_speed must be below {INTERCEPT_MAX_REL_SPEED} m/s, got {closing_speed}",
-        )
-        self.braking = _positive("braking", braking)
-        self.v_max = _positive("v_max", v_max)
-        self.time_constant = _positive("time_constant", time_constant)
+        _soft_approach_parameters(self, closing_speed, braking, v_max, time_constant)
 
     def _away(self, world: WorldState, speed: float, angle: float) -> bool:
         why = usable(world)
@@ -338,126 +303,6 @@ class ChaseBall(Behaviour):
         return DriveCommand(ax, ay, face=_face(world))
 
 
-class CatchIntercept(Behaviour):
-    """The ``catch`` controller (:func:`tribots.core.steering.catch_kernel`) as a behaviour.
-
-    The kernel plans a rendezvous of the front face with the ball, replanned every cycle. With
-    delays configured it predicts the state, through the commands in flight, to the time the
-    command it issues takes effect, as the batch policy ``catch`` does; the commands in flight
-    are the ones the controller reports through :meth:`sent` (whichever behaviour chose them),
-    so the tree's root must be told each command sent. With a world model that compensates the
-    latency itself, leave the delays at 0.
-
-    Args:
-        max_angle: invocable when the ball rolls within this angle (deg) of straight at the
-            robot; 180 (default): any ball, moving or still
-        release_margin: the commitment allows this many degrees more ...
-        slow_speed: ... and holds for any ball slower than this (m/s): a ball that comes to
-            rest is still catch's to take (the planner handles a ball at rest)
-        v_max: robot speed limit (m/s)
-        horizon: latest meeting time the planner considers (s)
-        command_delay_cycles: control cycles between issuing a command and its effect
-        observation_delay_cycles: age of the world state in control cycles
-    """
-
-    kind = "catch"
-
-    def __init__(
-        self,
-        name: str | None = None,
-        max_angle: float = 180.0,
-        release_margin: float = 20.0,
-        slow_speed: float = 0.2,
-        v_max: float = DEFAULT_V_MAX,
-        horizon: float = 3.0,
-        command_delay_cycles: int = 0,
-        observation_delay_cycles: int = 0,
-    ) -> None:
-        super().__init__(name)
-        self.max_angle = _angle("max_angle", max_angle)
-        self.release_margin = _angle("release_margin", release_margin)
-        self.slow_speed = float(slow_speed)
-        _check(self.slow_speed >= 0.0, f"slow_speed must be >= 0, got {slow_speed!r}")
-        self.v_max = _positive("v_max", v_max)
-        self.horizon = _positive("horizon", horizon)
-        for n, v in (
-            ("command_delay_cycles", command_delay_cycles),
-            ("observation_delay_cycles", observation_delay_cycles),
-        ):
-            _check(
-                isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 50,
-                f"{n} must be an integer between 0 and 50, got {v!r}",
-            )
-        self.command_delay_cycles = command_delay_cycles
-        self.observation_delay_cycles = observation_delay_cycles
-        self._obs = np.zeros((1, STATE_SIZE))
-        self._rows = np.zeros((1, STATE_SIZE))
-        self._predicted = np.zeros((1, STATE_SIZE))
-        self._active = np.ones(1, dtype=np.bool_)
-        self._out = np.zeros((1, 2))
-        self._in_flight = CommandsInFlight(1, command_delay_cycles, observation_delay_cycles)
-        """The accelerations sent (zero: nothing acted before the first)."""
-        # load the kernels now (a row that is not active), not on the first tick
-        self._active[0] = False
-        catch_directions(self._obs, self._active, self._rows)
-        self._in_flight.predict(self._rows, self._active, self.v_max, self._predicted)
-        catch_planned(self._rows, self._active, self.v_max, self.horizon, self._out)
-        self._active[0] = True
-
-    def _ok(self, world: WorldState, angle: float, slow: float) -> bool:
-        why = usable(world)
-        if why is None:
-            if angle >= 180.0:
-                return True
-            _, s, a = ball_angle(world)
-            if s < slow:
-                return True
-            if s <= 1e-3:
-                why = "ball is not rolling"
-            elif a > angle:
-                why = f"ball rolls {a:.0f} deg off straight at the robot (> {angle:g})"
-            else:
-                return True
-        self.why = why
-        return False
-
-    def invocation(self, world: WorldState) -> bool:
-        return self._ok(world, self.max_angle, 0.0)
-
-    def commitment(self, world: WorldState) -> bool:
-        return self._ok(world, self.max_angle + self.release_margin, self.slow_speed)
-
-    def sent(self, command: DriveCommand, world: WorldState) -> None:
-        r = world.robot
-        self._in_flight.issued(np.asarray(drive_acceleration(command, r.vx, r.vy)))
-
-    def command(self, world: WorldState) -> DriveCommand:
-        if usable(world) is not None:
-            return DriveCommand.stop()
-        r = world.robot
-        b = world.ball
-        row = self._obs[0]
-        row[RX] = r.x
-        row[RY] = r.y
-        row[RVX] = r.vx
-        row[RVY] = r.vy
-        row[HEADING] = r.heading
-        row[OMEGA] = r.omega
-        row[BX] = b.x
-        row[BY] = b.y
-        s = math.hypot(b.vx, b.vy)
-        row[BUX] = b.vx / s if s > 0.0 else 0.0
-        row[BUY] = b.vy / s if s > 0.0 else 0.0
-        row[BSPEED] = s
-        catch_directions(self._obs, self._active, self._rows)
-        rows = self._rows
-        if self._in_flight.depth:
-            self._in_flight.predict(rows, self._active, self.v_max, self._predicted)
-            rows = self._predicted
-        catch_planned(rows, self._active, self.v_max, self.horizon, self._out)
-        return DriveCommand(float(self._out[0, 0]), float(self._out[0, 1]), face=(b.x, b.y))
-
-
 class FaceBall(Behaviour):
     """Stop and let the orientation controller turn the front face to a nearby ball.
 
@@ -482,11 +327,11 @@ class FaceBall(Behaviour):
         release_tolerance: float = 5.0,
     ) -> None:
         super().__init__(name)
-        self.near = _positive("near", near)
-        self.tolerance = _angle("tolerance", tolerance)
-        self.release_tolerance = _angle("release_tolerance", release_tolerance)
+        self.near = positive("near", near)
+        self.tolerance = degrees("tolerance", tolerance)
+        self.release_tolerance = degrees("release_tolerance", release_tolerance)
         _warm_orientation()
-        _check(
+        require(
             self.release_tolerance <= self.tolerance,
             f"release_tolerance ({release_tolerance}) must be <= tolerance ({tolerance})",
         )

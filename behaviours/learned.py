@@ -18,12 +18,10 @@
 With ``gated = false`` the behaviour plays the policy wherever there is a ball (the policy
 alone, as ``tribots eval`` scores it; for comparisons).
 
-A policy trained with latency compensation (its file says ``compensate``) decides on the state
-predicted, with the model (``tribots.core.latency``, as the batch scorer), through the
-commands in flight to the time its command takes effect, when the behaviour is configured with
-the delays (``command_delay_cycles``, ``observation_delay_cycles``; the commands in flight are
-those reported through :meth:`~behaviours.base.Behaviour.sent`). With a world model that
-compensates the latency itself, leave the delays at 0. Other policies ignore the delays.
+The behaviour decides on the world it is given. A policy trained with latency compensation
+(its file says ``compensate``) was trained on the state predicted to the moment its command
+takes effect: that is the world the world model gives (or, offline, the world source), as the
+batch scorer predicts it through :mod:`tribots.core.latency`.
 """
 
 import math
@@ -31,11 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from behaviours.base import Behaviour, describe_path, drive_acceleration, resolve_path, usable
-from behaviours.handcoded import DEFAULT_V_MAX
+from behaviours.base import Behaviour, describe_path, resolve_path, usable
+from behaviours.params import between, count, require
 from tribots.core.approx import features, q_values
 from tribots.core.constants import ACTION_CYCLES
-from tribots.core.latency import CommandsInFlight
 from tribots.core.mdp import (
     N_ACTIONS,
     STATE_DIM,
@@ -45,20 +42,6 @@ from tribots.core.mdp import (
     mirror_action,
 )
 from tribots.core.policyfile import PolicyFile, PolicyFileError, load_policy_file
-from tribots.core.state import (
-    BSPEED,
-    BUX,
-    BUY,
-    BX,
-    BY,
-    HEADING,
-    OMEGA,
-    RVX,
-    RVY,
-    RX,
-    RY,
-    STATE_SIZE,
-)
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = ["DEFAULT_POLICY", "LearnedIntercept", "load_policy_cached"]
@@ -110,9 +93,6 @@ class LearnedIntercept(Behaviour):
         margin: ... and this fraction of each range inside the working area's outer edges
         release_speed: committed while the ball rolls at least this fast (m/s) inside the area
         gated: false: invocable wherever there is a ball (the policy alone)
-        v_max: robot speed limit (m/s), for the prediction of a compensating policy
-        command_delay_cycles: control cycles between issuing a command and its effect ...
-        observation_delay_cycles: ... and the age of the world state (compensating policies)
     """
 
     kind = "learned_intercept"
@@ -127,54 +107,23 @@ class LearnedIntercept(Behaviour):
         margin: float = 0.05,
         release_speed: float = 0.05,
         gated: bool = True,
-        v_max: float = DEFAULT_V_MAX,
-        command_delay_cycles: int = 0,
-        observation_delay_cycles: int = 0,
     ) -> None:
         super().__init__(name)
-        if not (isinstance(hold_cycles, int) and not isinstance(hold_cycles, bool)):
-            raise ValueError(f"hold_cycles must be an integer, got {hold_cycles!r}")
-        if hold_cycles < 1:
-            raise ValueError(f"hold_cycles must be >= 1, got {hold_cycles}")
-        for n, v, lo, hi in (
-            ("min_speed", min_speed, 0.0, math.inf),
-            ("max_angle", max_angle, 0.0, 90.0),
-            ("margin", margin, 0.0, 0.45),
-            ("release_speed", release_speed, 0.0, math.inf),
-        ):
-            if not (lo <= float(v) <= hi):
-                raise ValueError(f"{n} must be between {lo:g} and {hi:g}, got {v!r}")
-        for n, v in (
-            ("command_delay_cycles", command_delay_cycles),
-            ("observation_delay_cycles", observation_delay_cycles),
-        ):
-            if not (isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 50):
-                raise ValueError(f"{n} must be an integer between 0 and 50, got {v!r}")
-        if not (math.isfinite(float(v_max)) and v_max > 0):
-            raise ValueError(f"v_max must be a positive number, got {v_max!r}")
-        if release_speed > min_speed:
-            raise ValueError(
-                f"release_speed ({release_speed}) must be <= min_speed ({min_speed}): "
-                "the commitment is the looser test"
-            )
+        self.hold_cycles = count("hold_cycles", hold_cycles, 1)
+        self.min_speed = between("min_speed", min_speed, 0.0, math.inf)
+        self.max_angle = between("max_angle", max_angle, 0.0, 90.0)
+        self.margin = between("margin", margin, 0.0, 0.45)
+        self.release_speed = between("release_speed", release_speed, 0.0, math.inf)
+        require(
+            release_speed <= min_speed,
+            f"release_speed ({release_speed}) must be <= min_speed ({min_speed}): "
+            "the commitment is the looser test",
+        )
         self.policy_path = resolve_path(policy)
         self.pf = load_policy_cached(self.policy_path)
-        self.hold_cycles = hold_cycles
-        self.min_speed = float(min_speed)
-        self.max_angle = float(max_angle)
-        self.margin = float(margin)
-        self.release_speed = float(release_speed)
         self.gated = bool(gated)
-        self.v_max = float(v_max)
-        self.command_delay_cycles = command_delay_cycles
-        self.observation_delay_cycles = observation_delay_cycles
         self.compensate = bool(getattr(self.pf, "compensate", False))
-        delays = (command_delay_cycles, observation_delay_cycles) if self.compensate else (0, 0)
-        self._in_flight = CommandsInFlight(1, *delays)
-        """The accelerations sent, for a compensating policy's prediction."""
-        self._row = np.zeros((1, STATE_SIZE))
-        self._pred = np.zeros((1, STATE_SIZE))
-        self._one = np.ones(1, dtype=np.bool_)
+        """The policy was trained on states predicted to command time (the world it gets)."""
         m = self.pf.qmap
         self._mirror = bool(self.pf.mirror)
         self.lo = m.lo
@@ -208,9 +157,6 @@ class LearnedIntercept(Behaviour):
         q_values(m.W, self._idx, self._w, k, self._q)
         mirror_action(0)
         action_acceleration(0, 1.0, 0.0)
-        self._one[0] = False
-        self._in_flight.predict(self._row, self._one, self.v_max, self._pred)
-        self._one[0] = True
 
     def parameters(self) -> dict[str, object]:
         p = dict(super().parameters())
@@ -218,6 +164,15 @@ class LearnedIntercept(Behaviour):
         return p
 
     # -- the MDP state -----------------------------------------------------------------------
+
+    def _remember(self, world: WorldState) -> None:
+        """Keep the direction the ball rolls in, from every world the behaviour reads: a ball
+        that comes to rest keeps the MDP frame it last rolled in."""
+        b = world.ball
+        if b is not None:
+            s = math.hypot(b.vx, b.vy)
+            if s > 0.0 and math.isfinite(s):
+                self._u = (b.vx / s, b.vy / s)
 
     def _direction(self, world: WorldState) -> tuple[float, float] | None:
         b = world.ball
@@ -258,29 +213,11 @@ class LearnedIntercept(Behaviour):
                 )
         return None
 
-    def _decision_state(self, world: WorldState, u: tuple[float, float]) -> tuple[float, float]:
-        """Fill ``self._x`` with the state the policy decides on (predicted to when the command
-        acts, for a compensating policy with delays); return the ball direction there."""
-        if not self._in_flight.depth:
-            self._fill(world, u, self._x)
-            return u
-        r = world.robot
-        b = world.ball
-        row = self._row[0]
-        row[RX], row[RY], row[RVX], row[RVY] = r.x, r.y, r.vx, r.vy
-        row[HEADING], row[OMEGA] = r.heading, r.omega
-        row[BX], row[BY] = b.x, b.y
-        row[BUX], row[BUY] = u
-        row[BSPEED] = math.hypot(b.vx, b.vy)
-        self._in_flight.predict(self._row, self._one, self.v_max, self._pred)
-        p = self._pred[0]
-        mdp_state(p[BX] - p[RX], p[BY] - p[RY], p[RVX], p[RVY], p[BUX], p[BUY], p[BSPEED], self._x)
-        return float(p[BUX]), float(p[BUY])
-
     def greedy(self, world: WorldState) -> tuple[int, tuple[float, float]]:
         """The greedy action in ``world`` and the ball direction of its frame (needs a usable
         ball with a known direction)."""
-        u = self._decision_state(world, self._direction(world))
+        u = self._direction(world)
+        self._fill(world, u, self._x)
         mirrored = bool(canonical_state(self._x)) if self._mirror else False
         m = self.pf.qmap
         k = features(m.kind, self._x, m.knots, m.counts, m.strides, self._idx, self._w)
@@ -291,6 +228,7 @@ class LearnedIntercept(Behaviour):
     # -- the contract ------------------------------------------------------------------------
 
     def _check(self, world: WorldState, strict: bool) -> bool:
+        self._remember(world)
         why = usable(world)
         if why is None:
             u = self._direction(world)
@@ -326,16 +264,8 @@ class LearnedIntercept(Behaviour):
     def gain_control(self, world: WorldState) -> None:
         self._k = 0
 
-    def sent(self, command: DriveCommand, world: WorldState) -> None:
-        r = world.robot
-        self._in_flight.issued(np.asarray(drive_acceleration(command, r.vx, r.vy)))
-        b = world.ball
-        if b is not None:
-            s = math.hypot(b.vx, b.vy)
-            if s > 0.0 and math.isfinite(s):
-                self._u = (b.vx / s, b.vy / s)
-
     def command(self, world: WorldState) -> DriveCommand:
+        self._remember(world)
         if usable(world) is not None:
             return DriveCommand.stop()
         u = self._direction(world)

@@ -76,7 +76,6 @@ class TreeTicker:
             root.gain_control(world)
             self.in_control = True
         cmd = root.command(world)
-        root.sent(cmd, world)
         self.trace = getattr(root, "last_trace", None)
         self.leaf = (self.trace.leaf if self.trace is not None else root.name) or FORCED_STOP
         self.usage.count(self.leaf)

@@ -5,10 +5,10 @@ import math
 import random
 
 import pytest
-from behaviours_support import Scripted, world
 
 from behaviours.arbitrator import Option, PriorityArbitrator
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.testing import Scripted, world
 from tribots.core.constants import A_MAX
 from tribots.core.types import DriveCommand
 
@@ -16,9 +16,7 @@ W = world()
 
 
 def tick(root: PriorityArbitrator, w=W) -> DriveCommand:
-    cmd = root.command(w)
-    root.sent(cmd, w)
-    return cmd
+    return root.command(w)
 
 
 def test_first_invocable_option_takes_control():
@@ -179,7 +177,6 @@ def test_hooks_once_per_switch_random_schedules():
         prev_leaf = leaf
     for s in leaves:
         assert s.gains + s.losses == switches[s.name]
-        assert s.sent_count == 400
     assert sum(switches.values()) > 50  # the schedule did switch
 
 

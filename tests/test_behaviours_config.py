@@ -5,15 +5,17 @@ import json
 import math
 
 import pytest
-from behaviours_support import rolling_at_robot, tiny_policy, toml_str, world
+from behaviours_support import tiny_policy, toml_str
 
 from behaviours.arbitrator import PriorityArbitrator
 from behaviours.base import package_data, resolve_path
+from behaviours.catch import CatchIntercept
 from behaviours.config import DEFAULT_TREE, ConfigError, load_config, load_tree, loads_config
 from behaviours.display import render_tree
-from behaviours.handcoded import CatchIntercept, FaceBall
+from behaviours.handcoded import FaceBall
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
 from behaviours.registry import BUILTINS
+from behaviours.testing import rolling_at_robot, world
 from tribots.cli import main
 from tribots.core.worldjson import WorldFileError, load_worlds, world_from_dict, world_to_dict
 
@@ -104,8 +106,8 @@ ERRORS = [
         "parameter 'horizon' of catch must be a number, got 'long' (string)",
     ),
     (
-        "[tree]\noptions = ['c']\n[behaviours.c]\ntype = 'catch'\ncommand_delay_cycles = 1.5\n",
-        "parameter 'command_delay_cycles' of catch must be an integer, got 1.5",
+        "[tree]\noptions = ['c']\n[behaviours.c]\ntype = 'learned_intercept'\nhold_cycles = 1.5\n",
+        "parameter 'hold_cycles' of learned_intercept must be an integer, got 1.5",
     ),
     (
         "[tree]\noptions = ['c']\n[behaviours.c]\ntype = 'catch'\nhorizon = -1.0\n",
@@ -242,7 +244,7 @@ def test_cli_behaviours_lists_the_builtins(capsys):
     assert rc == 0, err
     for name in BUILTINS:
         assert name in out
-    assert "built-in (behaviours.handcoded:CatchIntercept)" in out
+    assert "built-in (behaviours.catch:CatchIntercept)" in out
     assert "max_angle: float (default 180.0)" in out
     rc, out, err = call(capsys, "behaviours", "--json")
     data = json.loads(out)

@@ -5,24 +5,23 @@ import math
 
 import numpy as np
 import pytest
-from behaviours_support import rolling_at_robot, world
 
 from behaviours.arbitrator import PriorityArbitrator
+from behaviours.catch import CatchIntercept
 from behaviours.handcoded import (
     ApproachStillBall,
-    CatchIntercept,
     ChaseBall,
     FaceBall,
     Stop,
     heading_error_after,
 )
+from behaviours.testing import rolling_at_robot, world
 from sim import Episode, get_preset, make_cases
 from sim.truth import world_state_from_row
 from tribots.core.constants import CYCLE_STEPS, PHYSICS_DT
 from tribots.core.model import orientation_step, wrap_angle
 from tribots.core.state import BSPEED, BUX, BUY, STATE_SIZE
 from tribots.core.steering import catch_kernel
-from tribots.core.types import DriveCommand
 from tribots.evaluation.scenario import run_episode
 
 NAN = math.nan
@@ -110,16 +109,25 @@ def test_catch_commands_the_kernel():
         assert cmd.face == (row[6], row[7])
 
 
-def test_catch_keeps_the_commands_in_flight():
-    c = CatchIntercept(command_delay_cycles=3, observation_delay_cycles=1)
-    w = rolling_at_robot()
+def test_catch_decides_on_the_world_given():
+    """No commands in flight of its own: what catch commands depends on the world alone."""
+    c = CatchIntercept()
     for k in range(6):
-        c.sent(DriveCommand(0.5 * k, 0.0), w)
-    assert c._in_flight.accelerations.shape == (1, 4, 2)
-    assert c._in_flight.accelerations[0, :, 0].tolist() == [1.0, 1.5, 2.0, 2.5]
-    before = c.command(w)
-    c2 = CatchIntercept(command_delay_cycles=3, observation_delay_cycles=1)
-    assert c2.command(w) != before  # the prediction through the commands in flight matters
+        c.command(rolling_at_robot(d=1.0 + 0.2 * k))
+    w = rolling_at_robot()
+    assert c.command(w) == CatchIntercept().command(w)
+    ahead = rolling_at_robot(d=1.8)  # the same ball, predicted on: another command
+    assert c.command(ahead) != c.command(w)
+
+
+@pytest.mark.parametrize("kind", [CatchIntercept, "learned"])
+def test_delays_are_not_a_behaviour_parameter(kind):
+    from behaviours.learned import LearnedIntercept
+
+    factory = LearnedIntercept if kind == "learned" else kind
+    for p in ("command_delay_cycles", "observation_delay_cycles"):
+        with pytest.raises(TypeError, match=p):
+            factory(**{p: 1})
 
 
 def test_face_ball_uses_the_orientation_controller():

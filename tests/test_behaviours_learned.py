@@ -5,17 +5,17 @@ import math
 
 import numpy as np
 import pytest
-from behaviours_support import rolling_at_robot, tiny_policy, world
+from behaviours_support import tiny_policy
 
 from behaviours.base import describe_path, package_data, resolve_path
 from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
+from behaviours.testing import rolling_at_robot, world
 from sim import get_preset, make_cases
 from sim.truth import world_state_from_row
 from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import STATE_DIM, action_acceleration, row_mdp_state
 from tribots.core.policyfile import PolicyFileError, load_policy_file
 from tribots.core.state import BUX, BUY, BX, BY, RVX, RVY, RX, RY
-from tribots.core.types import DriveCommand
 from tribots.learning.batch_policy import greedy_actions
 from tribots.learning.train import working_area
 
@@ -141,10 +141,11 @@ def test_ungated_plays_everywhere(policy):
     assert li.invocation(world(ball=(2.0, 0.0, 1.0, 0.0)))
     assert li.invocation(rolling_at_robot(d=20.0))
     # a ball at rest has no MDP frame until it has been seen rolling
+    li = LearnedIntercept(policy=policy, gated=False)
     rest = world(ball=(2.0, 0.0, 0.0, 0.0))
     assert not li.invocation(rest) and "never seen rolling" in li.why
     assert li.command(rest).brake
-    li.sent(DriveCommand.stop(), rolling_at_robot())
+    li.commitment(rolling_at_robot())  # reading a rolling ball is enough to keep its frame
     assert li.invocation(rest)
     np.testing.assert_allclose(li.mdp_state(rest), [-2.0, 0.0, 0.0, 0.0, 0.0], atol=1e-12)
 
@@ -167,7 +168,7 @@ def test_parameters_are_checked(policy):
         (dict(hold_cycles=0), "hold_cycles"),
         (dict(max_angle=120), "max_angle"),
         (dict(min_speed=0.1, release_speed=0.2), "looser"),
-        (dict(command_delay_cycles=-1), "command_delay_cycles"),
+        (dict(margin=0.5), "margin"),
     ):
         with pytest.raises(ValueError, match=match):
             LearnedIntercept(policy=policy, **kw)

@@ -56,7 +56,7 @@ def test_learned_alone_matches_the_batch_policy(policies, preset_name):
     assert pf.compensate == (preset_name == "delay")
     cases = make_cases(preset, 30, 4)
     want = batch_outcomes(LearnedPolicy.from_file(pf), preset, cases)
-    got = run_scenarios(lambda: learned_alone(policies[preset_name], preset), preset, cases)
+    got = run_scenarios(lambda: learned_alone(policies[preset_name]), preset, cases)
     assert got.outcomes == want
     assert len(set(want)) > 1  # not all alike: the comparison means something
 
@@ -147,3 +147,33 @@ def test_bench_tree_reports_percentiles():
     assert r["policy"] == "shipped" or r["policy"].startswith("stand-in")
     assert sum(r["in_control"].values()) == pytest.approx(1.0, abs=1e-3)
     assert np.isfinite(r["tick_us_mean"])
+
+
+def test_truth_source_predicts_to_command_time():
+    """On delay the tree gets the observation predicted through the accelerations sent (the
+    core helper the batch scorer uses), stamped with the time the command acts."""
+    from sim import Episode
+    from sim.truth import world_state_from_row
+    from tribots.core.latency import CommandsInFlight
+
+    preset = get_preset("delay")
+    start = make_cases(preset, 1, 5)[0]
+    src, plain = TruthSource(), TruthSource(compensate=False)
+    ep = Episode(preset, start)
+    src.reset(ep)
+    plain.reset(ep)
+    f = CommandsInFlight(1, preset.command_delay_cycles, preset.observation_delay_cycles)
+    for k in range(6):
+        w = src.world(ep)
+        obs = ep.observe()
+        want = np.empty((1, obs.size))
+        f.predict(obs[None, :], np.ones(1, bool), preset.v_max, want)
+        assert w == world_state_from_row(want[0], (k + preset.command_delay_cycles) * CYCLE_DT)
+        age = min(k, preset.observation_delay_cycles)
+        pw = plain.world(ep)
+        assert pw == world_state_from_row(obs, (k - age) * CYCLE_DT)
+        assert w != pw  # the prediction changes what the tree sees
+        acc = (1.0 + 0.3 * k, -0.5)
+        src.sent(None, acc)
+        f.issued(np.asarray(acc))
+        ep.step(*acc)

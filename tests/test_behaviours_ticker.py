@@ -71,3 +71,19 @@ def test_runtime_controller_ticks_through_the_ticker():
     old = c.ticker
     c.reset()
     assert not old.in_control and c.ticker is not old and c.ticker.root is c.tree
+
+
+class Listening(Scripted):
+    """A behaviour that still defines the removed ``sent`` hook."""
+
+    def sent(self, command, world):
+        raise AssertionError("behaviours are given the world, not told what was sent")
+
+
+def test_behaviours_are_given_the_world_and_told_nothing_else():
+    leaves = [Listening("a", 1, inv=True), Listening("b", 2, inv=True)]
+    t = TreeTicker(PriorityArbitrator("root", leaves))
+    for k in range(5):
+        leaves[0].set(k % 2 == 0)
+        t.tick(W)
+    assert t.usage.switches == 4

@@ -90,7 +90,7 @@ def test_full_stack_agrees_with_the_in_process_estimate_runner(lockstep_run):
     d = lockstep_run[0]
     p = get_preset("delay")
     r = run_scenarios(
-        lambda: load_config(None).build(preset_defaults(p, compensated=True)),
+        lambda: load_config(None).build(preset_defaults(p)),
         p,
         make_cases(p, CASES, d["seed"]),
         source=lambda: EstimateSource(noisy=False),

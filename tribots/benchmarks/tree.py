@@ -1,7 +1,7 @@
 """Benchmark of the behaviour tree: wall time of one tick of the default tree.
 
-A tick is what the control loop spends deciding each 40 ms cycle: ``root.command(world)``
-plus ``root.sent(cmd, world)``. The world states are the true states of ``lattice`` test
+A tick is what the control loop spends deciding each 40 ms cycle:
+``TreeTicker.tick(world)``. The world states are the true states of ``lattice`` test
 episodes (the scenario runner's), so the mix of behaviours in control is the real one. If the
 shipped policy file is missing, a stand-in of the same map shape is trained for a moment (the
 cost of a tick does not depend on the weights) and the result says so.

@@ -100,24 +100,21 @@ def run(args: argparse.Namespace) -> int:
             notes.append("no learned alone: the tree has no learned_intercept (give --policy)")
         else:
             try:
-                learned_alone(policy, preset)
+                learned_alone(policy)
             except (PolicyFileError, ValueError) as e:
                 raise UsageError(str(e)) from None
     results = []
+    d = preset_defaults(preset)
     for world in sources[args.world]:
-        comp = world == "estimate"
-        if comp:
+        if world == "estimate":
             source = lambda: EstimateSource(noisy=not args.clean, seed=args.seed)  # noqa: E731
         else:
             source = TruthSource
-        d = preset_defaults(preset, compensated=comp)
-        runs = [(tree_name, lambda d=d: cfg.build(d))]
+        runs = [(tree_name, lambda: cfg.build(d))]
         if policy is not None:
-            runs.append(
-                ("learned alone", lambda c=comp: learned_alone(policy, preset, compensated=c))
-            )
+            runs.append(("learned alone", lambda: learned_alone(policy)))
         if "catch" in compare:
-            runs.append(("catch alone", lambda c=comp: catch_alone(preset, compensated=c)))
+            runs.append(("catch alone", lambda: catch_alone(preset)))
         for name, make in runs:
             label = f"{name} [{world}]" if args.world == "both" else name
             results.append(

@@ -38,6 +38,7 @@ def node_dict(b, parent=None) -> dict:
 def run(args: argparse.Namespace) -> int:
     from behaviours.config import DEFAULT_TREE, ConfigError, load_config
     from behaviours.display import render_tree
+    from behaviours.ticker import TreeTicker
     from tribots.core.worldjson import WorldFileError, load_worlds
 
     try:
@@ -51,16 +52,16 @@ def run(args: argparse.Namespace) -> int:
         except WorldFileError as e:
             raise UsageError(str(e)) from None
     root = cfg.build()
+    ticker = TreeTicker(root)
     lines = [f"tree {cfg.source}" + (" (the default tree)" if args.config is None else "")]
     decisions = []
     for w in worlds:
-        cmd = root.command(w)
-        root.sent(cmd, w)
-        tr = getattr(root, "last_trace", None)
+        cmd = ticker.tick(w)
+        tr = ticker.trace
         decisions.append({"t": w.t, "command": _cmd_dict(cmd), "trace": tr and tr.to_dict()})
         if len(worlds) > 1 and tr is not None:
             lines.append(f"  t={w.t:.3f} s  {' > '.join(tr.path)}  ({tr.event})")
-    last = getattr(root, "last_trace", None) if worlds else None
+    last = ticker.trace if worlds else None
     if worlds:
         lines.append(_world_line(worlds[-1]))
     lines += render_tree(root, last, worlds[-1] if worlds else None, not args.no_params)

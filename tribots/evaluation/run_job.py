@@ -123,8 +123,8 @@ def truth_runs(
     config: ControllerConfig, preset: Any, rows: np.ndarray, check: Callable[[], None]
 ) -> dict[str, dict]:
     """The same controller in-process on the true state, on the same initial states: as the
-    simulator shows it to a controller (40 ms old on ``delay``; behaviours predict through
-    their own delays where they can) and at the time the command acts (perfect sensing and
+    simulator shows it to a controller (40 ms old on ``delay``), predicted with the model to
+    the time the command acts, and the truth at that time itself (perfect sensing and
     compensation)."""
     from tribots.evaluation.scenario import CommandTimeTruthSource, TruthSource, run_scenarios
 
@@ -132,12 +132,12 @@ def truth_runs(
         check()
 
     out = {}
-    for key, source, own in (
-        ("truth", TruthSource, True),
-        ("truth_at_command_time", CommandTimeTruthSource, False),
+    for key, source in (
+        ("truth", TruthSource),
+        ("truth_at_command_time", CommandTimeTruthSource),
     ):
         r = run_scenarios(
-            lambda own=own: config.build_tree(own_delays=own),
+            config.build_tree,
             preset,
             rows,
             source=source,

@@ -5,13 +5,15 @@ sees, the tree decides (:class:`behaviours.ticker.TreeTicker`, as on the robot),
 command's acceleration (:func:`behaviours.base.drive_acceleration`) drives the episode for one
 cycle. No network, no filters: for tests, and to compare trees on the same test cases.
 
-The world source is pluggable (:class:`WorldSource`). :class:`TruthSource` gives the truth
-(``sim.truth.world_state_from_row``) of what a controller may see: ``Episode.observe()``, as
-old as the preset's observation delay, as the batch scorer gives its policies; so a tree of
-``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
-gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or not)
-and predicted to the time the command takes effect; trees then run with no delays of their
-own (:func:`preset_defaults` with ``compensated=True``), as the world model compensates.
+The world source is pluggable (:class:`WorldSource`); every source hands the tree the world
+at the moment its command takes effect, as the world model does on the robot, so behaviours
+decide on the world they are given. :class:`TruthSource` gives the truth
+(``sim.truth.world_state_from_row``) of what a controller may see, ``Episode.observe()`` (as
+old as the preset's observation delay), predicted with the model through the commands in
+flight (:mod:`tribots.core.latency`, as the batch scorer predicts for its policies); so a tree
+of ``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
+gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or
+not). :class:`CommandTimeTruthSource` gives the exact truth at command time.
 
 A tree is built afresh for each episode (``make_tree``), so that no state carries over.
 """
@@ -33,6 +35,8 @@ from sim.presets import Preset
 from sim.scoring import outcome_figures
 from sim.truth import world_state_from_row
 from tribots.core.constants import CYCLE_DT
+from tribots.core.latency import CommandsInFlight
+from tribots.core.state import STATE_SIZE
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [
@@ -126,20 +130,42 @@ class CommandTimeTruthSource:
 
 
 class TruthSource:
-    """The exact state a controller may see (``Episode.observe()``), as a ``WorldState``
-    stamped with the time it refers to."""
+    """The exact state a controller may see (``Episode.observe()``), predicted with the model
+    through the accelerations sent to the moment the command decided now takes effect, as a
+    ``WorldState`` stamped with that time.
+
+    Args:
+        compensate: False: the observation as it is, stamped with the time it refers to (what
+            a controller that ignores its latency decides on)
+    """
 
     name = "truth"
+    compensate = True
+
+    def __init__(self, compensate: bool = True) -> None:
+        self.compensate = compensate
 
     def reset(self, episode: Episode) -> None:
-        pass
+        p = episode.preset
+        delays = (p.command_delay_cycles, p.observation_delay_cycles)
+        self._in_flight = CommandsInFlight(1, *delays) if self.compensate else None
+        self._active = np.ones(1, dtype=np.bool_)
+        self._predicted = np.zeros((1, STATE_SIZE))
 
     def world(self, episode: Episode) -> WorldState:
-        age = min(episode.cycle, episode.preset.observation_delay_cycles)
-        return world_state_from_row(episode.observe(), (episode.cycle - age) * CYCLE_DT)
+        p = episode.preset
+        obs = episode.observe()
+        f = self._in_flight
+        if f is None or not f.depth:
+            age = min(episode.cycle, p.observation_delay_cycles)
+            return world_state_from_row(obs, (episode.cycle - age) * CYCLE_DT)
+        f.predict(obs[None, :], self._active, p.v_max, self._predicted)
+        t = (episode.cycle + p.command_delay_cycles) * CYCLE_DT
+        return world_state_from_row(self._predicted[0], t)
 
     def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
-        pass
+        if self._in_flight is not None:
+            self._in_flight.issued(np.asarray(acceleration))
 
 
 @dataclass

@@ -124,25 +124,23 @@ class ControllerConfig:
             self.command_delay_cycles, self.observation_delay_cycles, self.v_max, self.horizon
         )
 
-    def build_tree(self, own_delays: bool = False) -> Behaviour:
-        """The behaviours, without delays of their own (the world model has them, or nobody
-        does); ``own_delays``: predicting through the delays themselves, for the true state
-        as the simulator shows it (``tribots.evaluation.scenario.TruthSource``)."""
+    def build_tree(self) -> Behaviour:
+        """The behaviours; they decide on the world they are given (the world model predicts
+        it to command time, offline the world source does)."""
         from behaviours.trees import catch_alone, learned_alone, preset_defaults
 
         d: Any = self._delays()
-        comp = not own_delays
         if self.policy is None:
             from behaviours.config import load_config
 
-            return load_config(self.tree).build(preset_defaults(d, compensated=comp))
+            return load_config(self.tree).build(preset_defaults(d))
         if self.policy == "catch":
-            return catch_alone(d, compensated=comp)
+            return catch_alone(d)
         if self.policy == "learned":
             from behaviours.learned import DEFAULT_POLICY
 
-            return learned_alone(DEFAULT_POLICY, d, compensated=comp)
-        return learned_alone(Path(self.policy), d, compensated=comp)
+            return learned_alone(DEFAULT_POLICY)
+        return learned_alone(Path(self.policy))
 
 
 class Controller:

@@ -1,0 +1,43 @@
+"""Checks of the parameters behaviours are configured with (from TOML files, by people).
+
+Each check returns the value as the behaviour keeps it, or raises ``ValueError`` with a
+message that names the parameter; the tree loader shows the message with the table it came
+from. Angles are in degrees.
+"""
+
+import math
+
+__all__ = ["between", "count", "degrees", "positive", "require"]
+
+
+def require(cond: bool, what: str) -> None:
+    """Raise ``ValueError(what)`` unless ``cond``."""
+    if not cond:
+        raise ValueError(what)
+
+
+def positive(name: str, v: float) -> float:
+    """A finite number > 0."""
+    v = float(v)
+    require(math.isfinite(v) and v > 0.0, f"{name} must be a positive number, got {v!r}")
+    return v
+
+
+def degrees(name: str, v: float, hi: float = 180.0) -> float:
+    """An angle in degrees, between 0 and ``hi``."""
+    v = float(v)
+    require(0.0 <= v <= hi, f"{name} must be between 0 and {hi:g} degrees, got {v!r}")
+    return v
+
+
+def between(name: str, v: float, lo: float, hi: float) -> float:
+    """A number in ``[lo, hi]``."""
+    require(lo <= float(v) <= hi, f"{name} must be between {lo:g} and {hi:g}, got {v!r}")
+    return float(v)
+
+
+def count(name: str, v: int, lo: int) -> int:
+    """An integer (not a bool) of at least ``lo``."""
+    require(isinstance(v, int) and not isinstance(v, bool), f"{name} must be an integer, got {v!r}")
+    require(v >= lo, f"{name} must be >= {lo}, got {v}")
+    return v
