@@ -236,7 +236,7 @@ def _truth_lines(d: dict) -> list[str]:
     rows = [
         ("through the stack", d, "link, world model, " + d.get("controller", "")),
         ("on the true state", tr["truth"],
-         "as the simulator shows it to a controller; behaviours predict their own delays"),
+         "as the simulator shows it to a controller, predicted to command time"),
         ("true state at command time", tr["truth_at_command_time"],
          "perfect sensing and latency compensation"),
     ]  # fmt: skip

@@ -124,16 +124,20 @@ def truth_runs(
 ) -> dict[str, dict]:
     """The same controller in-process on the true state, on the same initial states: as the
     simulator shows it to a controller (40 ms old on ``delay``), predicted with the model to
-    the time the command acts, and the truth at that time itself (perfect sensing and
+    the time the command acts as the world model predicts its estimate (unless the config
+    does not compensate), and the truth at that time itself (perfect sensing and
     compensation)."""
     from tribots.evaluation.scenario import CommandTimeTruthSource, TruthSource, run_scenarios
 
     def progress(_line: str) -> None:
         check()
 
+    def truth() -> TruthSource:
+        return TruthSource(compensate=config.compensate)
+
     out = {}
     for key, source in (
-        ("truth", TruthSource),
+        ("truth", truth),
         ("truth_at_command_time", CommandTimeTruthSource),
     ):
         r = run_scenarios(
