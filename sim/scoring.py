@@ -6,7 +6,7 @@ definitions are the spec's, so a figure here means the same as one in the paper'
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -43,6 +43,32 @@ def mean_interval(x: np.ndarray, z: float = Z95) -> tuple[float, float, float]:
     return (m, m - half, m + half)
 
 
+@dataclass
+class OutcomeFigures:
+    """The spec's figures of a set of episodes (:func:`outcome_figures`): what every score
+    record holds, whoever played the episodes."""
+
+    intercept: float
+    intercept_ci95: tuple[float, float]
+    contact: float
+    """Share of episodes with any touch (intercepts included), the paper's contact criterion."""
+    contact_ci95: tuple[float, float]
+    mean_time: float
+    """Mean time to intercept over the intercepted episodes (s)."""
+    mean_time_ci95: tuple[float, float]
+    intercepts: int
+    bumps: int
+    """Touches that were not intercepts."""
+    timeouts: int
+
+    def ordered_dict(self, before: tuple[str, ...], after: tuple[str, ...]) -> dict:
+        """The record as a dict: the fields ``before``, the figures, the fields ``after``
+        (the order the ``--json`` outputs have always had)."""
+        d = asdict(self)
+        keys = (*before, *FIGURE_KEYS, *after)
+        return {k: d[k] for k in keys}
+
+
 def outcome_figures(
     n: int, intercepts: int, bumps: int, timeouts: int, intercept_times: np.ndarray
 ) -> dict:
@@ -63,31 +89,23 @@ def outcome_figures(
     }
 
 
+FIGURE_KEYS = tuple(f.name for f in fields(OutcomeFigures))
+"""The names of the figures, in the order the records print them."""
+
+
 @dataclass
-class Score:
+class Score(OutcomeFigures):
     """The result of scoring one policy on one test set."""
 
     policy: str
     preset: str
     cases: int
     seed: int
-    intercept: float
-    intercept_ci95: tuple[float, float]
-    contact: float
-    """Share of episodes with any touch (intercepts included), the paper's contact criterion."""
-    contact_ci95: tuple[float, float]
-    mean_time: float
-    """Mean time to intercept over the intercepted episodes (s)."""
-    mean_time_ci95: tuple[float, float]
-    intercepts: int
-    bumps: int
-    """Touches that were not intercepts."""
-    timeouts: int
     seconds: float
     """Wall time of the scoring run (s)."""
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return self.ordered_dict(("policy", "preset", "cases", "seed"), ("seconds",))
 
 
 def run_policy(policy: Policy, preset: Preset, initial_states: np.ndarray) -> BatchSim:

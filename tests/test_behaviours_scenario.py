@@ -177,3 +177,21 @@ def test_truth_source_predicts_to_command_time():
         src.sent(None, acc)
         f.issued(np.asarray(acc))
         ep.step(*acc)
+
+
+def test_tree_and_batch_scores_are_one_record_of_figures():
+    """ScenarioResult and the batch scorer's Score hold the same figures (one definition),
+    and print them under the keys and in the order ``--json`` always had."""
+    from sim.scoring import FIGURE_KEYS, OutcomeFigures, Score, score_policy
+    from tribots.evaluation.scenario import ScenarioResult
+
+    preset = get_preset("lattice")
+    s = score_policy(make_policy("catch"), preset, 8, 3)
+    r = run_scenarios(lambda: catch_alone(preset), preset, 8, 3)
+    assert isinstance(s, OutcomeFigures) and isinstance(r, OutcomeFigures)
+    assert issubclass(Score, OutcomeFigures) and issubclass(ScenarioResult, OutcomeFigures)
+    assert {k: s.to_dict()[k] for k in FIGURE_KEYS} == {k: r.to_dict()[k] for k in FIGURE_KEYS}
+    assert list(s.to_dict()) == ["policy", "preset", "cases", "seed", *FIGURE_KEYS, "seconds"]
+    head = ["tree", "preset", "source", "cases", "seed", *FIGURE_KEYS]
+    assert list(r.to_dict()) == [*head, "usage", "switches_per_episode", "seconds"]
+    assert list(r.to_dict(outcomes=True))[-1] == "outcomes"

@@ -22,7 +22,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -32,7 +32,7 @@ from behaviours.ticker import TreeTicker
 from sim.batch import Episode
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import Preset
-from sim.scoring import outcome_figures
+from sim.scoring import OutcomeFigures, outcome_figures
 from sim.truth import world_state_from_row
 from tribots.core.constants import CYCLE_DT
 from tribots.core.latency import CommandsInFlight
@@ -212,25 +212,15 @@ def run_episode(
 
 
 @dataclass
-class ScenarioResult:
-    """A tree scored on test cases, with the spec's definitions (as ``sim.scoring``)."""
+class ScenarioResult(OutcomeFigures):
+    """A tree scored on test cases: the figures of ``sim.scoring`` (the batch scorer's
+    record holds the same), and which behaviour was in control."""
 
     tree: str
     preset: str
     source: str
     cases: int
     seed: int
-    intercept: float
-    intercept_ci95: tuple[float, float]
-    contact: float
-    """Share of episodes with any touch (intercepts included)."""
-    contact_ci95: tuple[float, float]
-    mean_time: float
-    """Mean time to intercept over the intercepted episodes (s)."""
-    mean_time_ci95: tuple[float, float]
-    intercepts: int
-    bumps: int
-    timeouts: int
     usage: dict[str, float]
     """Share of all ticks each behaviour was in control."""
     switches_per_episode: float
@@ -238,10 +228,8 @@ class ScenarioResult:
     outcomes: list[str] = field(default_factory=list, repr=False)
 
     def to_dict(self, outcomes: bool = False) -> dict:
-        d = asdict(self)
-        if not outcomes:
-            d.pop("outcomes")
-        return d
+        after = ("usage", "switches_per_episode", "seconds") + (("outcomes",) if outcomes else ())
+        return self.ordered_dict(("tree", "preset", "source", "cases", "seed"), after)
 
 
 def run_scenarios(
