@@ -106,8 +106,8 @@ class EstimateSource:
 class CommandTimeTruthSource:
     """The true state at the moment the command being decided takes effect: perfect sensing
     and perfect latency compensation (the episode is copied and run on through the commands
-    in flight). Behaviours run with no delays of their own on it, as on the world model's
-    estimate; the gap between the two is what the estimation costs."""
+    in flight), against which the model's prediction (:class:`TruthSource`, the world
+    model's estimate) is measured; the gap is what the prediction and estimation cost."""
 
     name = "truth at command time"
 

@@ -10,7 +10,7 @@ time (``update``: the frame into the world model and the estimate for the decisi
 Latency compensation is the world model's (``WorldModelConfig.for_preset``: the frames are
 ``observation_delay_cycles`` old, commands act ``command_delay_cycles`` after they are sent;
 the estimate is predicted to the moment the command being decided takes effect); the
-behaviours then run without delays of their own. With ``compensate=False`` the estimate is
+behaviours decide on the world they are given. With ``compensate=False`` the estimate is
 the world at the last frame's time, not predicted at all.
 
 A new episode (a simulator's reset; :meth:`Controller.reset`, also done by itself when the
