@@ -1,17 +1,19 @@
 """The scenario runner: a behaviour tree against the single-episode simulator.
 
 Each control cycle: the *world source* turns the episode into the ``WorldState`` the tree
-sees, the tree decides (``root.command``), is told what was sent (``root.sent``), and the
+sees, the tree decides (:class:`behaviours.ticker.TreeTicker`, as on the robot), and the
 command's acceleration (:func:`behaviours.base.drive_acceleration`) drives the episode for one
 cycle. No network, no filters: for tests, and to compare trees on the same test cases.
 
-The world source is pluggable (:class:`WorldSource`). :class:`TruthSource` gives the truth
-(``sim.truth.world_state_from_row``) of what a controller may see: ``Episode.observe()``, as
-old as the preset's observation delay, as the batch scorer gives its policies; so a tree of
-``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
-gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or not)
-and predicted to the time the command takes effect; trees then run with no delays of their
-own (:func:`preset_defaults` with ``compensated=True``), as the world model compensates.
+The world source is pluggable (:class:`WorldSource`); every source hands the tree the world
+at the moment its command takes effect, as the world model does on the robot, so behaviours
+decide on the world they are given. :class:`TruthSource` gives the truth
+(``sim.truth.world_state_from_row``) of what a controller may see, ``Episode.observe()`` (as
+old as the preset's observation delay), predicted with the model through the commands in
+flight (:mod:`tribots.core.latency`, as the batch scorer predicts for its policies); so a tree
+of ``catch`` alone scores what ``tribots eval --policy catch`` does. :class:`EstimateSource`
+gives the world model's estimate instead, fed by the simulator's sensor frames (noisy or
+not). :class:`CommandTimeTruthSource` gives the exact truth at command time.
 
 A tree is built afresh for each episode (``make_tree``), so that no state carries over.
 """
@@ -20,18 +22,21 @@ import math
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.ticker import TreeTicker
 from sim.batch import Episode
 from sim.cases import DEFAULT_TEST_SEED, make_cases
 from sim.presets import Preset
-from sim.scoring import outcome_figures
+from sim.scoring import OutcomeFigures, outcome_figures
 from sim.truth import world_state_from_row
 from tribots.core.constants import CYCLE_DT
+from tribots.core.latency import CommandsInFlight
+from tribots.core.state import STATE_SIZE
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = [
@@ -44,9 +49,6 @@ __all__ = [
     "run_episode",
     "run_scenarios",
 ]
-
-FORCED_STOP = "(stop)"
-"""Usage key of the ticks where no option was invocable and the root commanded a stop."""
 
 
 class WorldSource(Protocol):
@@ -104,8 +106,8 @@ class EstimateSource:
 class CommandTimeTruthSource:
     """The true state at the moment the command being decided takes effect: perfect sensing
     and perfect latency compensation (the episode is copied and run on through the commands
-    in flight). Behaviours run with no delays of their own on it, as on the world model's
-    estimate; the gap between the two is what the estimation costs."""
+    in flight), against which the model's prediction (:class:`TruthSource`, the world
+    model's estimate) is measured; the gap is what the prediction and estimation cost."""
 
     name = "truth at command time"
 
@@ -128,20 +130,42 @@ class CommandTimeTruthSource:
 
 
 class TruthSource:
-    """The exact state a controller may see (``Episode.observe()``), as a ``WorldState``
-    stamped with the time it refers to."""
+    """The exact state a controller may see (``Episode.observe()``), predicted with the model
+    through the accelerations sent to the moment the command decided now takes effect, as a
+    ``WorldState`` stamped with that time.
+
+    Args:
+        compensate: False: the observation as it is, stamped with the time it refers to (what
+            a controller that ignores its latency decides on)
+    """
 
     name = "truth"
+    compensate = True
+
+    def __init__(self, compensate: bool = True) -> None:
+        self.compensate = compensate
 
     def reset(self, episode: Episode) -> None:
-        pass
+        p = episode.preset
+        delays = (p.command_delay_cycles, p.observation_delay_cycles)
+        self._in_flight = CommandsInFlight(1, *delays) if self.compensate else None
+        self._active = np.ones(1, dtype=np.bool_)
+        self._predicted = np.zeros((1, STATE_SIZE))
 
     def world(self, episode: Episode) -> WorldState:
-        age = min(episode.cycle, episode.preset.observation_delay_cycles)
-        return world_state_from_row(episode.observe(), (episode.cycle - age) * CYCLE_DT)
+        p = episode.preset
+        obs = episode.observe()
+        f = self._in_flight
+        if f is None or not f.depth:
+            age = min(episode.cycle, p.observation_delay_cycles)
+            return world_state_from_row(obs, (episode.cycle - age) * CYCLE_DT)
+        f.predict(obs[None, :], self._active, p.v_max, self._predicted)
+        t = (episode.cycle + p.command_delay_cycles) * CYCLE_DT
+        return world_state_from_row(self._predicted[0], t)
 
     def sent(self, command: DriveCommand, acceleration: tuple[float, float]) -> None:
-        pass
+        if self._in_flight is not None:
+            self._in_flight.issued(np.asarray(acceleration))
 
 
 @dataclass
@@ -168,59 +192,35 @@ def run_episode(
     """Tick ``root`` against ``episode`` until it ends."""
     source = source if source is not None else TruthSource()
     source.reset(episode)
-    usage: Counter[str] = Counter()
-    switches = 0
-    last = None
+    ticker = TreeTicker(root)
     tick_ns: list[int] = []
-    world = None
     perf = time.perf_counter_ns
     while not episode.done:
         world = source.world(episode)
-        if not usage:
-            root.gain_control(world)  # the controller hands the root control ...
         t0 = perf()
-        cmd = root.command(world)
-        root.sent(cmd, world)
+        cmd = ticker.tick(world)
         if timed:
             tick_ns.append(perf() - t0)
-        trace = getattr(root, "last_trace", None)
-        leaf = (trace.leaf if trace is not None else root.name) or FORCED_STOP
-        usage[leaf] += 1
-        if leaf != last and last is not None:
-            switches += 1
-        last = leaf
         acc = drive_acceleration(cmd, world.robot.vx, world.robot.vy)
         source.sent(cmd, acc)
         if on_tick is not None:
             on_tick(world, cmd, root)
         episode.step(*acc)
-    if world is not None:
-        root.lose_control(world)  # ... and takes it back at the end
-    return EpisodeResult(
-        episode.outcome, episode.time, sum(usage.values()), switches, dict(usage), tick_ns
-    )
+    ticker.stop()  # the root loses control at the end
+    u = ticker.usage
+    return EpisodeResult(episode.outcome, episode.time, u.total, u.switches, dict(u.ticks), tick_ns)
 
 
 @dataclass
-class ScenarioResult:
-    """A tree scored on test cases, with the spec's definitions (as ``sim.scoring``)."""
+class ScenarioResult(OutcomeFigures):
+    """A tree scored on test cases: the figures of ``sim.scoring`` (the batch scorer's
+    record holds the same), and which behaviour was in control."""
 
     tree: str
     preset: str
     source: str
     cases: int
     seed: int
-    intercept: float
-    intercept_ci95: tuple[float, float]
-    contact: float
-    """Share of episodes with any touch (intercepts included)."""
-    contact_ci95: tuple[float, float]
-    mean_time: float
-    """Mean time to intercept over the intercepted episodes (s)."""
-    mean_time_ci95: tuple[float, float]
-    intercepts: int
-    bumps: int
-    timeouts: int
     usage: dict[str, float]
     """Share of all ticks each behaviour was in control."""
     switches_per_episode: float
@@ -228,10 +228,8 @@ class ScenarioResult:
     outcomes: list[str] = field(default_factory=list, repr=False)
 
     def to_dict(self, outcomes: bool = False) -> dict:
-        d = asdict(self)
-        if not outcomes:
-            d.pop("outcomes")
-        return d
+        after = ("usage", "switches_per_episode", "seconds") + (("outcomes",) if outcomes else ())
+        return self.ordered_dict(("tree", "preset", "source", "cases", "seed"), after)
 
 
 def run_scenarios(

@@ -10,7 +10,7 @@ time (``update``: the frame into the world model and the estimate for the decisi
 Latency compensation is the world model's (``WorldModelConfig.for_preset``: the frames are
 ``observation_delay_cycles`` old, commands act ``command_delay_cycles`` after they are sent;
 the estimate is predicted to the moment the command being decided takes effect); the
-behaviours then run without delays of their own. With ``compensate=False`` the estimate is
+behaviours decide on the world they are given. With ``compensate=False`` the estimate is
 the world at the last frame's time, not predicted at all.
 
 A new episode (a simulator's reset; :meth:`Controller.reset`, also done by itself when the
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.ticker import FORCED_STOP, TreeTicker
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 
@@ -35,9 +36,6 @@ __all__ = [
     "ControllerConfig",
     "controller_step",
 ]
-
-FORCED_STOP = "(stop)"
-"""Name of the ticks where no option was invocable and the root commanded a stop."""
 
 POLICIES = ("learned", "catch")
 """Policies that can be played alone instead of a tree (besides a policy file)."""
@@ -126,25 +124,23 @@ class ControllerConfig:
             self.command_delay_cycles, self.observation_delay_cycles, self.v_max, self.horizon
         )
 
-    def build_tree(self, own_delays: bool = False) -> Behaviour:
-        """The behaviours, without delays of their own (the world model has them, or nobody
-        does); ``own_delays``: predicting through the delays themselves, for the true state
-        as the simulator shows it (``tribots.evaluation.scenario.TruthSource``)."""
+    def build_tree(self) -> Behaviour:
+        """The behaviours; they decide on the world they are given (the world model predicts
+        it to command time, offline the world source does)."""
         from behaviours.trees import catch_alone, learned_alone, preset_defaults
 
         d: Any = self._delays()
-        comp = not own_delays
         if self.policy is None:
             from behaviours.config import load_config
 
-            return load_config(self.tree).build(preset_defaults(d, compensated=comp))
+            return load_config(self.tree).build(preset_defaults(d))
         if self.policy == "catch":
-            return catch_alone(d, compensated=comp)
+            return catch_alone(d)
         if self.policy == "learned":
             from behaviours.learned import DEFAULT_POLICY
 
-            return learned_alone(DEFAULT_POLICY, d, compensated=comp)
-        return learned_alone(Path(self.policy), d, compensated=comp)
+            return learned_alone(DEFAULT_POLICY)
+        return learned_alone(Path(self.policy))
 
 
 class Controller:
@@ -155,12 +151,11 @@ class Controller:
         self._wm_config = self.config.world_model_config()
         self._spare: tuple[Any, Behaviour] | None = None
         self.wm, self.tree = self._build()
-        self.leaf = FORCED_STOP
-        """The behaviour in control at the last decision."""
+        self.ticker = TreeTicker(self.tree)
+        """Ticks the tree: control, the decision trace, the leaf in control."""
         self.t_now = math.nan
         """The controller's "now" on the robot's clock at the last decision."""
         self.episodes = 0
-        self._first_tick = True
         self._episode_start = False
         self._last_t = -math.inf
 
@@ -177,11 +172,10 @@ class Controller:
     def reset(self) -> None:
         """A new episode: fresh world model and tree; the next frame is the state before any
         step."""
-        if not self._first_tick:
-            self.tree.lose_control(self._last_world)
+        self.ticker.stop()
         self.wm, self.tree = self._spare if self._spare is not None else self._build()
+        self.ticker = TreeTicker(self.tree)
         self._spare = None
-        self._first_tick = True
         self._episode_start = True
         self._last_t = -math.inf
         self.episodes += 1
@@ -204,17 +198,14 @@ class Controller:
         return wm.estimate(t_now)
 
     def decide(self, world: WorldState) -> DriveCommand:
-        """The tree's command in ``world``."""
-        tree = self.tree
-        if self._first_tick:
-            tree.gain_control(world)  # the controller hands the root control
-            self._first_tick = False
-        cmd = tree.command(world)
-        tree.sent(cmd, world)
-        trace = getattr(tree, "last_trace", None)
-        self.leaf = (trace.leaf if trace is not None else tree.name) or FORCED_STOP
-        self._last_world = world
-        return cmd
+        """The tree's command in ``world`` (the first decision of an episode hands the tree
+        control)."""
+        return self.ticker.tick(world)
+
+    @property
+    def leaf(self) -> str:
+        """The behaviour in control at the last decision (:data:`FORCED_STOP` before one)."""
+        return self.ticker.leaf
 
     def issued(self, cmd: DriveCommand, world: WorldState) -> None:
         """Tell the world model what the drive will do with the command sent."""
