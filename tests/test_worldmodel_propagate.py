@@ -26,7 +26,7 @@ from tribots.core.model import (
 )
 from tribots.core.types import DriveCommand
 from worldmodel import CommandLog, RobotFilter, WorldModelConfig
-from worldmodel.robot import propagate
+from worldmodel.propagate import propagate
 
 TOL = 1e-9
 

@@ -13,7 +13,7 @@ import pytest
 from tribots.core.model import wrap_angle
 from tribots.core.types import DriveCommand
 from worldmodel import CommandLog, RobotFilter, WorldModelConfig
-from worldmodel.robot import propagate
+from worldmodel.propagate import propagate
 
 DT = 0.04
 

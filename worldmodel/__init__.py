@@ -9,8 +9,9 @@ Use::
 """
 
 from worldmodel.ball import BallFilter, roll
+from worldmodel.command_log import CommandLog
 from worldmodel.config import WorldModelConfig
 from worldmodel.model import WorldModel
-from worldmodel.robot import CommandLog, RobotFilter
+from worldmodel.robot import RobotFilter
 
 __all__ = ["BallFilter", "CommandLog", "RobotFilter", "WorldModel", "WorldModelConfig", "roll"]

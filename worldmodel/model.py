@@ -16,8 +16,9 @@ import math
 
 from tribots.core.types import BallState, DriveCommand, RobotState, SensorFrame, WorldState
 from worldmodel.ball import CONFIRMED, BallFilter
+from worldmodel.command_log import CommandLog
 from worldmodel.config import WorldModelConfig
-from worldmodel.robot import CommandLog, RobotFilter
+from worldmodel.robot import RobotFilter
 
 _COUNTERS = (
     "frames",

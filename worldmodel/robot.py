@@ -7,16 +7,10 @@ the covariance. So the filter is written out in closed form per axis on plain fl
 2x2 matrices numpy's per-call cost is several times the arithmetic, and the whole update
 must stay well inside its budget.
 
-The mean moves with the reference model's motion law (:func:`tribots.core.model.motion_dt`, the
-simulator's step for any step length): the commanded acceleration (clipped to ``a_max``,
-speed clipped to ``v_max``), integrated in steps of at most ``max_step`` as the simulator
-does, and, in the forward prediction to command time, the orientation controller turning the
-robot towards the ball. Which command acts when comes from :class:`CommandLog`; before the
-first command takes effect the acceleration is zero, as on the simulator.
-
-The stepping and the filter's arithmetic are numba kernels on one row of floats (mean and
-covariances) and on the command log's rows: called from Python once per frame and once per
-estimate, where a Python loop calling compiled steps paid the call overhead every step.
+The mean moves with the reference model's motion law through the commands in the
+:class:`~worldmodel.command_log.CommandLog` (:func:`worldmodel.propagate.propagate`). The
+filter's arithmetic is numba kernels on one row of floats (mean and covariances) and on the
+command log's rows, called from Python once per frame and once per estimate.
 """
 
 import math
@@ -24,265 +18,10 @@ import math
 import numpy as np
 from numba import njit
 
-from tribots.core.model import motion_dt, robot_velocity_step_dt, wrap_angle
-from tribots.core.types import DriveCommand
+from tribots.core.model import wrap_angle
+from worldmodel.command_log import CommandLog
 from worldmodel.config import WorldModelConfig
-
-Ball = tuple[float, float, float, float]
-"""Ball position and velocity (x, y, vx, vy) the orientation controller aims at."""
-
-
-_ROWS = 64
-"""Initial capacity of the command log's buffer."""
-
-
-@njit(cache=True)
-def _acting(rows: np.ndarray, lo: int, hi: int, t: float) -> int:
-    """Index of the last command taking effect at or before ``t`` (``lo - 1`` if none)."""
-    # binary search over rows[lo:hi, 0], which is sorted: bisect_right - 1
-    a, b = lo, hi
-    while a < b:
-        m = (a + b) // 2
-        if t < rows[m, 0]:
-            b = m
-        else:
-            a = m + 1
-    return a - 1
-
-
-@njit(cache=True)
-def _segment(
-    rows: np.ndarray, lo: int, hi: int, k: int, t: float, t1: float
-) -> tuple[float, float, float, bool]:
-    """End, ax, ay, brake of the piece of constant command ``k`` starting at ``t``, up to
-    ``t1`` (command ``lo - 1``: none has acted yet, zero acceleration)."""
-    end = min(rows[k + 1, 0], t1) if k + 1 < hi else t1
-    if k < lo:
-        return end, 0.0, 0.0, False
-    return end, rows[k, 1], rows[k, 2], rows[k, 3] != 0.0
-
-
-class CommandLog:
-    """The commands issued, keyed by the time they take effect (issue time + dead time).
-
-    They are kept as rows ``(t_effect, ax, ay, brake)`` of ``rows[lo:hi]``, sorted by time,
-    for the compiled :func:`propagate` to read without conversion.
-    """
-
-    def __init__(self, config: WorldModelConfig) -> None:
-        self.cfg = config
-        self.rows = np.zeros((min(_ROWS, config.max_commands + 1), 4))
-        v_max = config.v_max if config.v_max is not None else math.inf
-        self.motion = np.array(
-            [v_max, config.a_max, config.ball_decel, config.max_step, config.max_horizon]
-        )
-        """How the robot moves under the commands: v_max, a_max, ball_decel, max_step and
-        max_horizon of the config."""
-        self.lo = 0
-        self.hi = 0
-        self.t_issued = -math.inf
-        self.accepted = 0
-        self.dropped = 0
-
-    @property
-    def t_effect(self) -> list[float]:
-        """Times the commands take effect, oldest first."""
-        return self.rows[self.lo : self.hi, 0].tolist()
-
-    @property
-    def acc(self) -> list[tuple[float, float, bool]]:
-        """``(ax, ay, brake)`` of each command, as in :attr:`t_effect`."""
-        return [(ax, ay, b != 0.0) for ax, ay, b in self.rows[self.lo : self.hi, 1:].tolist()]
-
-    def add(self, cmd: DriveCommand, t: float) -> bool:
-        """Log ``cmd`` issued at ``t``; False (and counted) if it cannot be used."""
-        try:
-            ax, ay, brake, t = float(cmd.ax), float(cmd.ay), bool(cmd.brake), float(t)
-        except (AttributeError, TypeError, ValueError):
-            self.dropped += 1
-            return False
-        if not (math.isfinite(t) and t >= self.t_issued):
-            self.dropped += 1
-            return False
-        if not brake and not (math.isfinite(ax) and math.isfinite(ay)):
-            self.dropped += 1
-            return False
-        if brake:
-            ax = ay = 0.0
-        a = math.hypot(ax, ay)
-        if math.isinf(a):
-            # the squares overflowed: scale down first to keep the direction, as the sim does
-            m = max(abs(ax), abs(ay))
-            ax, ay = ax / m, ay / m
-            a = math.hypot(ax, ay)
-        if a > self.cfg.a_max:
-            ax, ay = ax / a * self.cfg.a_max, ay / a * self.cfg.a_max
-        te = t + self.cfg.command_dead_time
-        rows, hi = self.rows, self.hi
-        if hi > self.lo and te == rows[hi - 1, 0]:
-            # two commands in one instant: the later one is what the drive ends up with
-            hi -= 1
-        elif hi == len(rows):
-            rows = self._make_room()
-            hi = self.hi
-        rows[hi] = (te, ax, ay, 1.0 if brake else 0.0)
-        self.hi = hi = hi + 1
-        if hi - self.lo > self.cfg.max_commands:
-            self.lo += 1
-        self.t_issued = t
-        self.accepted += 1
-        return True
-
-    def _make_room(self) -> np.ndarray:
-        # move the live rows to the front, in a buffer twice as large if they fill half of it
-        n = self.hi - self.lo
-        live = self.rows[self.lo : self.hi].copy()
-        if 2 * n > len(self.rows):
-            self.rows = np.zeros((2 * len(self.rows), 4))
-        self.rows[:n] = live
-        self.lo, self.hi = 0, n
-        return self.rows
-
-    def forget_before(self, t: float) -> None:
-        """Drop commands superseded before ``t``: nothing will be asked about earlier times."""
-        k = _acting(self.rows, self.lo, self.hi, t)
-        if k > self.lo:
-            self.lo = k
-
-    def segments(self, t0: float, t1: float) -> list[tuple[float, float, float, bool]]:
-        """Pieces ``(duration, ax, ay, brake)`` of constant command covering ``[t0, t1]``."""
-        rows, lo, hi = self.rows, self.lo, self.hi
-        k = _acting(rows, lo, hi, t0)
-        out = []
-        t = t0
-        while t < t1:
-            end, ax, ay, brake = _segment(rows, lo, hi, k, t, t1)
-            out.append((end - t, ax, ay, brake))
-            t = end
-            k += 1
-        return out
-
-
-@njit(cache=True)
-def _brake_step(vx: float, vy: float, dv: float) -> tuple[float, float]:
-    # braking: the speed falls by dv towards rest along the direction of motion
-    v = math.hypot(vx, vy)
-    if v <= dv:
-        return 0.0, 0.0
-    return vx - vx / v * dv, vy - vy / v * dv
-
-
-@njit(cache=True)
-def _propagate(
-    x: float,
-    y: float,
-    h: float,
-    vx: float,
-    vy: float,
-    w: float,
-    t0: float,
-    t1: float,
-    rows: np.ndarray,
-    lo: int,
-    hi: int,
-    motion: np.ndarray,
-    has_ball: bool,
-    bx: float,
-    by: float,
-    bux: float,
-    buy: float,
-    bs: float,
-) -> tuple[float, float, float, float, float, float]:
-    # propagate on scalars (see there): rows[lo:hi] is the command log, motion its
-    # CommandLog.motion, the ball is position, unit direction of motion and speed
-    v_max, a_max, decel, max_step, max_horizon = (
-        motion[0],
-        motion[1],
-        motion[2],
-        motion[3],
-        motion[4],
-    )
-    coast = t1 - t0 - max_horizon
-    if coast > 0.0:
-        t1 = t0 + max_horizon
-    k = _acting(rows, lo, hi, t0)
-    t = t0
-    while t < t1:
-        end, ax, ay, brake = _segment(rows, lo, hi, k, t, t1)
-        dur = end - t
-        t = end
-        k += 1
-        n = max(1, math.ceil(dur / max_step - 1e-9))
-        dt = dur / n
-        # |v| along the segment is convex in time: if it is within the limit after the first
-        # and the last step, the limit never acts and the steps need no clipping
-        free = not brake and (
-            math.hypot(vx + ax * dt, vy + ay * dt) <= v_max
-            and math.hypot(vx + n * ax * dt, vy + n * ay * dt) <= v_max
-        )
-        if free and not has_ball:
-            # the sum of the steps in closed form
-            m = 0.5 * n * (n + 1) * dt * dt
-            x += n * dt * vx + m * ax
-            y += n * dt * vy + m * ay
-            vx += n * dt * ax
-            vy += n * dt * ay
-            h += w * dur
-            continue
-        # a brake step sets the velocity itself; the motion law then moves on a zero command,
-        # without the speed limit (braking only slows)
-        if brake:
-            ax = ay = 0.0
-        vm = math.inf if brake else v_max
-        dv = a_max * dt
-        for _ in range(n):
-            if brake:
-                vx, vy = _brake_step(vx, vy, dv)
-            if has_ball:
-                x, y, vx, vy, h, w, bx, by, bs = motion_dt(
-                    x, y, vx, vy, h, w, bx, by, bux, buy, bs, ax, ay, vm, decel, dt
-                )
-            else:
-                vx, vy = robot_velocity_step_dt(vx, vy, ax, ay, vm, dt)
-                x += vx * dt
-                y += vy * dt
-                h += w * dt
-    if coast > 0.0:
-        x += vx * coast
-        y += vy * coast
-        h += w * coast
-    return x, y, wrap_angle(h), vx, vy, w
-
-
-def _ball_args(ball: Ball | None) -> tuple[bool, float, float, float, float, float]:
-    # (has_ball, x, y, unit direction x, y, speed) of the ball the orientation controller aims at
-    if ball is None:
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    bx, by, bvx, bvy = ball
-    bs = math.hypot(bvx, bvy)
-    if bs > 0.0:
-        return True, bx, by, bvx / bs, bvy / bs, bs
-    return True, bx, by, 0.0, 0.0, 0.0
-
-
-def propagate(
-    s: list[float], t0: float, t1: float, log: CommandLog, ball: Ball | None
-) -> list[float]:
-    """Robot state ``[x, y, heading, vx, vy, omega]`` moved from ``t0`` to ``t1``.
-
-    The reference model's motion law (:func:`tribots.core.model.motion_dt`): per step velocity,
-    position, then the heading aimed at the ball's position before it moves, the ball rolling
-    on. Steps are at most ``max_step`` long, evenly cut between command changes. Braking takes
-    the speed down by ``a_max`` towards rest, never past it. Without a ball the heading keeps
-    its rate. Past ``max_horizon`` from ``t0`` the robot coasts (see the config).
-    """
-    x, y, h, vx, vy, w = s
-    return list(
-        _propagate(
-            x, y, h, vx, vy, w, t0, t1, log.rows, log.lo, log.hi, log.motion, *_ball_args(ball)
-        )
-    )
-
+from worldmodel.propagate import Ball, ball_args, propagate_kernel
 
 # The filter's state is one row of floats: the mean (x, y, heading, vx, vy, omega), then per
 # axis the covariance of (position, rate) as (var position, cov, var rate).
@@ -350,7 +89,7 @@ def _predict_row(
     bs: float,
 ) -> None:
     # the filter row st moved from t0 to t1 > t0, into out (which may be st)
-    (out[0], out[1], out[2], out[3], out[4], out[5]) = _propagate(
+    (out[0], out[1], out[2], out[3], out[4], out[5]) = propagate_kernel(
         st[0],
         st[1],
         st[2],
@@ -600,7 +339,7 @@ class RobotFilter:
             log.hi,
             log.motion,
             self.noise,
-            *_ball_args(ball),
+            *ball_args(ball),
         )
         return out
 
