@@ -1,13 +1,16 @@
-"""The control loop on a fake clock: absolute deadlines, overruns skipped (never piled up),
-per-phase timing, the stale link, lockstep, and the bare sleep-until-deadline loop."""
+"""The control loop on a fake clock: wake-ups on absolute deadlines, overruns skipped (never
+piled up), per-phase timing, the stale link, lockstep, and the bare sleep-until-deadline loop.
+The deadline arithmetic alone is in ``test_deadlines.py``."""
 
 import math
 from dataclasses import dataclass
 
 import pytest
 
+from tribots.benchmarks.loop import bare_loop
 from tribots.core.types import DriveCommand, RobotState, SensorFrame, WorldState
-from tribots.runtime.loop import PHASES, ControlLoop, CycleStats, Deadlines, LinkError, bare_loop
+from tribots.runtime.cycle_stats import PHASES, CycleStats
+from tribots.runtime.loop import ControlLoop, LinkError
 
 P = 0.04
 
@@ -106,28 +109,6 @@ def make_loop(clock=None, **kw):
     ctl = FakeController(clock, slow=kw.pop("slow", None))
     loop = ControlLoop(link, ctl, clock=clock, sleep=clock.sleep, manage_gc=False, **kw)
     return loop, link, ctl, clock
-
-
-# ---------------------------------------------------------------- deadline arithmetic
-
-
-def test_deadlines_are_absolute():
-    d = Deadlines(P, 10.0)
-    for k in range(1000):
-        assert d.next == 10.0 + k * P  # computed from t0, never accumulated
-        assert d.advance(d.next + 0.001) == 0
-    assert d.k == 1000
-
-
-def test_deadlines_skip_missed_ones():
-    d = Deadlines(P, 0.0)
-    assert d.advance(0.5 * P) == 0 and d.k == 1  # on time
-    assert d.advance(3.5 * P) == 2 and d.k == 4  # ran past t_2 and t_3: both skipped
-    assert d.next > 3.5 * P
-    # ending exactly on a deadline misses it: the next one is strictly ahead
-    assert d.advance(d.at(6)) == 2 and d.k == 7
-    with pytest.raises(ValueError):
-        Deadlines(0.0, 0.0)
 
 
 # ---------------------------------------------------------------- the loop in real time

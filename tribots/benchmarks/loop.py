@@ -15,12 +15,18 @@ wake-ups', compute p99 under 2 ms, no overruns.
 
 The setup is the robot's hardest case: preset ``delay`` (the world model predicts 160 ms
 ahead through the commands in flight), noisy sensors, the default tree.
+
+:func:`bare_loop` is the floor on its own: a loop doing nothing but sleep until each deadline.
 """
 
 import os
 import platform
 import time
+from collections.abc import Callable
 
+from tribots.core.constants import CYCLE_DT
+from tribots.runtime.cycle_stats import CycleStats
+from tribots.runtime.deadlines import Deadlines
 from tribots.runtime.loop import ControlLoop
 
 TARGETS = {"jitter_ratio_max": 1.5, "compute_ms_p99_max": 2.0, "overruns_max": 0}
@@ -87,3 +93,33 @@ def bench_loop(seconds: float = 60.0, preset_name: str = "delay", seed: int = 20
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
     }
+
+
+def bare_loop(
+    seconds: float,
+    period: float = CYCLE_DT,
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> CycleStats:
+    """A loop that does nothing but sleep until each absolute deadline: the machine's own
+    wake-up jitter, to set the control loop's beside (``tribots bench loop``)."""
+    st = CycleStats(period)
+    n = max(1, round(seconds / period))
+    dl = Deadlines(period, clock() + period)
+    prev: tuple[int, float] | None = None
+    t_start = clock()
+    for _ in range(n):
+        now = clock()
+        if dl.next > now:
+            sleep(dl.next - now)
+        wake = clock()
+        err = None if prev is None else (wake - prev[1]) - (dl.k - prev[0]) * period
+        st.add_wake(wake - dl.next, err)
+        prev = (dl.k, wake)
+        st.cycles += 1
+        if dl.advance(clock()):
+            st.overruns += 1
+            prev = None
+    st.wall_s = clock() - t_start
+    return st

@@ -88,7 +88,7 @@ def plot_trajectories(
 
 def plot_timing(stats: Any, path: Path, title: str) -> Path:
     """Histograms of the compute time per cycle (by phase) and, in real time, of the period."""
-    from tribots.runtime.loop import PHASES
+    from tribots.runtime.cycle_stats import PHASES
 
     plt = _plt()
     realtime = not stats.lockstep and len(stats.period_error) > 0

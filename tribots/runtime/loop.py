@@ -28,34 +28,23 @@ collection is off while the loop runs; the young generations are collected every
 command has gone out and only when enough time is left before the next deadline (a full
 collection of the whole heap, start-up included, was measured at ~23 ms).
 
-:class:`CycleStats` keeps the timing of every cycle (per phase, wake-up lateness, period) and
-summarises it as percentiles.
+The deadlines are :class:`~tribots.runtime.deadlines.Deadlines`, the timing goes into
+:class:`~tribots.runtime.cycle_stats.CycleStats`.
 """
 
 import gc
 import math
 import time
-from array import array
 from collections.abc import Callable
 from typing import Any, Protocol
 
-import numpy as np
-
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
+from tribots.runtime.cycle_stats import CycleStats
+from tribots.runtime.deadlines import Deadlines
 
-__all__ = [
-    "PHASES",
-    "ControlLoop",
-    "CycleStats",
-    "Deadlines",
-    "LinkError",
-    "bare_loop",
-    "percentiles_ms",
-]
+__all__ = ["ControlLoop", "EpisodeHook", "Link", "LinkError"]
 
-PHASES = ("receive", "worldmodel", "behaviours", "send")
-"""The timed phases of a cycle, in order."""
 
 PHASE_MARGIN = 0.25
 """Deadlines lie this fraction of a period after a frame's expected arrival."""
@@ -121,151 +110,6 @@ class EpisodeHook(Protocol):
     def idle(self) -> None:
         """Work for the time between cycles (printing)."""
         ...
-
-
-class Deadlines:
-    """Absolute deadlines ``t_k = t0 + k * period``; :meth:`advance` skips the missed ones."""
-
-    def __init__(self, period: float, t0: float) -> None:
-        if not period > 0:
-            raise ValueError(f"period must be positive, got {period}")
-        self.period = period
-        self.t0 = t0
-        self.k = 0
-
-    def at(self, k: int) -> float:
-        return self.t0 + k * self.period
-
-    @property
-    def next(self) -> float:
-        """The deadline of the cycle to run next."""
-        return self.at(self.k)
-
-    def advance(self, now: float) -> int:
-        """The cycle of deadline ``k`` ended at ``now``: move to the next deadline still
-        ahead. Returns how many deadlines were skipped (0 unless the cycle overran)."""
-        k = self.k + 1
-        skipped = 0
-        if self.at(k) <= now:
-            k_ahead = math.floor((now - self.t0) / self.period) + 1
-            while self.at(k_ahead) <= now:  # rounding at an exact multiple
-                k_ahead += 1
-            skipped = k_ahead - k
-            k = k_ahead
-        self.k = k
-        return skipped
-
-
-def percentiles_ms(values_s: Any, qs: tuple[float, ...] = (50, 99)) -> dict[str, float]:
-    """``{"p50": ..., "p99": ..., "max": ...}`` in milliseconds of values in seconds."""
-    a = np.asarray(values_s, dtype=np.float64)
-    if a.size == 0:
-        return {**{f"p{q:g}": math.nan for q in qs}, "max": math.nan}
-    out = {f"p{q:g}": float(np.percentile(a, q)) * 1e3 for q in qs}
-    out["max"] = float(a.max()) * 1e3
-    return out
-
-
-class CycleStats:
-    """Timing of every cycle of a loop run, and counters."""
-
-    def __init__(self, period: float = CYCLE_DT, lockstep: bool = False) -> None:
-        self.period = period
-        self.lockstep = lockstep
-        self.phase: dict[str, array] = {p: array("d") for p in PHASES}
-        self.compute = array("d")
-        """Per cycle: the sum of the phases (without receive in lockstep, where receiving
-        means waiting for the simulator's step)."""
-        self.compute_cpu = array("d")
-        """Per cycle: the thread's CPU time for the cycle (what the cycle costs, without the
-        time the machine gave to others; in lockstep without the waiting)."""
-        self.harness = array("d")
-        """Per new episode: the sim-only harness's reset and wait for the episode's first
-        frame (not the controller's work, not in ``compute``)."""
-        self.lateness = array("d")
-        """Real time: wake-up minus deadline."""
-        self.period_error = array("d")
-        """Real time: time between two wake-ups minus the deadlines' distance."""
-        self.gc = array("d")
-        self.cycles = 0
-        self.timed = 0
-        self.overruns = 0
-        """Cycles that ended after the next deadline."""
-        self.skipped_deadlines = 0
-        self.no_frame = 0
-        """Cycles without a new frame (nothing sent: the robot holds the last command)."""
-        self.skipped_frames = 0
-        """Frames the episode hook did not hand on (an ended episode's, between episodes)."""
-        self.stale_cycles = 0
-        self.brakes = 0
-        self.wall_s = 0.0
-
-    def add_cycle(
-        self, phases: tuple[float, float, float, float], cpu: float, harness: float = 0.0
-    ) -> None:
-        for name, v in zip(PHASES, phases, strict=True):
-            self.phase[name].append(v)
-        total = sum(phases[1:]) if self.lockstep else sum(phases)
-        self.compute.append(total)
-        self.compute_cpu.append(cpu)
-        if harness:
-            self.harness.append(harness)
-        self.timed += 1
-
-    def add_wake(self, lateness: float, period_error: float | None) -> None:
-        self.lateness.append(lateness)
-        if period_error is not None:
-            self.period_error.append(period_error)
-
-    def merge(self, other: "CycleStats") -> None:
-        """Add another run's figures to these (runs of one job)."""
-        for p in PHASES:
-            self.phase[p].extend(other.phase[p])
-        for name in ("compute", "compute_cpu", "harness", "lateness", "period_error", "gc"):
-            getattr(self, name).extend(getattr(other, name))
-        for name in (
-            "cycles",
-            "timed",
-            "overruns",
-            "skipped_deadlines",
-            "no_frame",
-            "skipped_frames",
-            "stale_cycles",
-            "brakes",
-            "wall_s",
-        ):
-            setattr(self, name, getattr(self, name) + getattr(other, name))
-
-    def jitter_ms_p99(self) -> float:
-        a = np.abs(np.asarray(self.period_error))
-        return float(np.percentile(a, 99)) * 1e3 if a.size else math.nan
-
-    def summary(self) -> dict[str, Any]:
-        d: dict[str, Any] = {
-            "mode": "lockstep" if self.lockstep else "realtime",
-            "period_ms": self.period * 1e3,
-            "cycles": self.cycles,
-            "timed_cycles": self.timed,
-            "overruns": self.overruns,
-            "skipped_deadlines": self.skipped_deadlines,
-            "cycles_without_frame": self.no_frame,
-            "frames_not_acted_on": self.skipped_frames,
-            "stale_cycles": self.stale_cycles,
-            "compute_ms": percentiles_ms(self.compute),
-            "compute_cpu_ms": percentiles_ms(self.compute_cpu),
-            "harness_ms": percentiles_ms(self.harness),
-            "phases_ms": {p: percentiles_ms(self.phase[p]) for p in PHASES},
-            "gc_ms": percentiles_ms(self.gc),
-            "gc_runs": len(self.gc),
-            "wall_s": self.wall_s,
-        }
-        d["compute_ms_p99"] = d["compute_ms"]["p99"]
-        d["compute_cpu_ms_p99"] = d["compute_cpu_ms"]["p99"]
-        if not self.lockstep:
-            d["lateness_ms"] = percentiles_ms(self.lateness)
-            d["jitter_ms"] = percentiles_ms(np.abs(np.asarray(self.period_error)))
-            d["jitter_ms_p99"] = self.jitter_ms_p99()
-        return d
 
 
 class ControlLoop:
@@ -497,33 +341,3 @@ class ControlLoop:
             t = self.clock()
             gc.collect(2 if full else 1)
             self.stats.gc.append(self.clock() - t)
-
-
-def bare_loop(
-    seconds: float,
-    period: float = CYCLE_DT,
-    *,
-    clock: Callable[[], float] = time.monotonic,
-    sleep: Callable[[float], None] = time.sleep,
-) -> CycleStats:
-    """A loop that does nothing but sleep until each absolute deadline: the machine's own
-    wake-up jitter, to set the control loop's beside (``tribots bench loop``)."""
-    st = CycleStats(period)
-    n = max(1, round(seconds / period))
-    dl = Deadlines(period, clock() + period)
-    prev: tuple[int, float] | None = None
-    t_start = clock()
-    for _ in range(n):
-        now = clock()
-        if dl.next > now:
-            sleep(dl.next - now)
-        wake = clock()
-        err = None if prev is None else (wake - prev[1]) - (dl.k - prev[0]) * period
-        st.add_wake(wake - dl.next, err)
-        prev = (dl.k, wake)
-        st.cycles += 1
-        if dl.advance(clock()):
-            st.overruns += 1
-            prev = None
-    st.wall_s = clock() - t_start
-    return st
