@@ -43,7 +43,7 @@ from tribots.core.types import DriveCommand, SensorFrame, WorldState
 from tribots.runtime.cycle_stats import CycleStats
 from tribots.runtime.deadlines import Deadlines
 
-__all__ = ["ControlLoop", "EpisodeHook", "Link", "LinkError"]
+__all__ = ["ControlLoop", "LinkError"]
 
 
 PHASE_MARGIN = 0.25
