@@ -19,7 +19,8 @@ import numpy as np
 
 from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts, score, usage_summary
 from tribots.runtime.controller import Controller, ControllerConfig
-from tribots.runtime.loop import ControlLoop, CycleStats
+from tribots.runtime.cycle_stats import CycleStats
+from tribots.runtime.loop import ControlLoop
 from tribots.runtime.session import (
     Interrupted,
     StopSignals,

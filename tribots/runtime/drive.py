@@ -14,7 +14,8 @@ from typing import Any
 
 from drivers.client import Driver
 from drivers.security import ClientKeys
-from tribots.runtime.loop import ControlLoop, CycleStats
+from tribots.runtime.cycle_stats import CycleStats
+from tribots.runtime.loop import ControlLoop
 from tribots.runtime.session import stop_robot
 from tribots.runtime.step_controller import Step, StepController
 

@@ -69,7 +69,7 @@ class LinkError(RuntimeError):
 
 
 class Link(Protocol):
-    """What the loop needs of :class:`drivers.driver.Driver`."""
+    """What the loop needs of :class:`drivers.client.Driver`."""
 
     @property
     def stale(self) -> bool: ...
