@@ -26,7 +26,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
-from drivers.security import ClientKeys, apply_client_keys, configure
+from drivers.security import ClientKeys, apply_client_keys, check_connect_endpoint, configure
 from tribots.core.types import DriveCommand
 
 log = logging.getLogger(__name__)
@@ -51,7 +51,7 @@ class Driver:
         rebuild_after: float = 2.0,
         recorder=None,
     ) -> None:
-        self.endpoint = endpoint
+        self.endpoint = check_connect_endpoint(endpoint)
         self.curve = curve
         self.name = name
         self.truth = truth

@@ -62,10 +62,39 @@ def is_loopback(endpoint: str) -> bool:
         return False  # "*", an interface name or a host name
 
 
-def check_bind_endpoint(endpoint: str, allow_remote: bool = False) -> str:
-    """``endpoint`` if it may be bound; ``ValueError`` saying why not otherwise."""
+PORT_MIN, PORT_MAX = 1, 65535
+"""The TCP ports an endpoint may name (libzmq takes a larger number modulo 65536)."""
+
+
+def _check_form(endpoint: str, wildcard_port: bool) -> None:
+    """``ValueError`` unless ``endpoint`` is tcp://HOST:PORT (PORT a decimal number in
+    range, or ``*`` where ``wildcard_port``), ipc://PATH or inproc://NAME."""
     if not endpoint.startswith(("tcp://", "ipc://", "inproc://")):
         raise ValueError(f"endpoint {endpoint!r} must be tcp://HOST:PORT, ipc://PATH or inproc://")
+    if not endpoint.startswith("tcp://"):
+        return
+    host, sep, port = endpoint[len("tcp://") :].rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"endpoint {endpoint!r} has no port: tcp://HOST:PORT")
+    if port == "*" and wildcard_port:
+        return
+    if not (port.isascii() and port.isdigit() and PORT_MIN <= int(port) <= PORT_MAX):
+        raise ValueError(
+            f"endpoint {endpoint!r}: the port must be a number from {PORT_MIN} to {PORT_MAX}"
+            + (" (or * for any free one)" if wildcard_port else "")
+            + f", got {port!r}"
+        )
+
+
+def check_connect_endpoint(endpoint: str) -> str:
+    """``endpoint`` if a controller may connect to it; ``ValueError`` saying why not."""
+    _check_form(endpoint, wildcard_port=False)
+    return endpoint
+
+
+def check_bind_endpoint(endpoint: str, allow_remote: bool = False) -> str:
+    """``endpoint`` if it may be bound; ``ValueError`` saying why not otherwise."""
+    _check_form(endpoint, wildcard_port=True)
     if not allow_remote and not is_loopback(endpoint):
         raise ValueError(
             f"endpoint {endpoint!r} is not a loopback address; binding it would expose the "

@@ -93,13 +93,21 @@ class Bridge:
     def open(self) -> str:
         """Bind; returns the endpoint actually bound (a ``*`` port resolved)."""
         self.ctx = zmq.Context()
-        if self.curve is not None:
-            self._auth = start_authenticator(self.ctx, self.curve)
-        sock = self.ctx.socket(zmq.ROUTER)
-        configure(sock)
-        if self.curve is not None:
-            apply_server_keys(sock, self.curve)
-        sock.bind(self.endpoint)
+        sock = None
+        try:
+            if self.curve is not None:
+                self._auth = start_authenticator(self.ctx, self.curve)
+            sock = self.ctx.socket(zmq.ROUTER)
+            configure(sock)
+            if self.curve is not None:
+                apply_server_keys(sock, self.curve)
+            sock.bind(self.endpoint)
+        except BaseException:
+            # a socket that never bound still holds the context: close it, or term() waits
+            if sock is not None:
+                sock.close(0)
+            self.close()
+            raise
         self.sock = sock
         self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
         log.info(
