@@ -298,7 +298,7 @@ class Driver:
             first = self.welcome is None
             self.welcome, self.version = msg, msg.version
             self._last_seq = -1
-            self._pending = None
+            self._skip_pending()  # the old session's frame: never handed out, still logged
             self._last_rx = now
             self.replaced = False
             self.counts["welcome"] += 1
@@ -334,10 +334,7 @@ class Driver:
         if isinstance(msg, P.Frame):
             if msg.sensor.seq <= self._last_seq:
                 raise P.BadMessage("order", f"frame {msg.sensor.seq} after {self._last_seq}")
-            if self._pending is not None:
-                self.counts["superseded"] += 1
-                if self.recorder is not None:
-                    self.recorder.record("frame_skipped", self._pending_wire)
+            self._skip_pending()
             self._pending = msg
             self._pending_wire = d
             self._last_seq = msg.sensor.seq
@@ -357,6 +354,15 @@ class Driver:
             self._send(P.Pong(msg.seq, msg.t, self.drops.total))
         elif isinstance(msg, P.Pong):
             self.last_pong = msg
+
+    def _skip_pending(self) -> None:
+        """Drop the frame waiting to be handed out, counted and recorded as skipped."""
+        if self._pending is None:
+            return
+        self.counts["superseded"] += 1
+        if self.recorder is not None:
+            self.recorder.record("frame_skipped", self._pending_wire)
+        self._pending = None
 
     def _service(self, now: float) -> None:
         """Hello while there is no fresh session, pings while idle, stale bookkeeping."""

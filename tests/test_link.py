@@ -360,6 +360,31 @@ def _run_episode(d: Driver, step, reset: P.Reset | None = None, case=None) -> li
     return frames
 
 
+def test_a_frame_waiting_when_a_welcome_arrives_is_still_in_the_log(fake, tmp_path):
+    """Nothing the link delivered may be missing from a log (issue 12, defect 6): a frame
+    still waiting in the driver when a new welcome arrives (a reconnection) is recorded as
+    skipped and counted, not silently forgotten."""
+    path = tmp_path / "run.log"
+    rec = Recorder(path, {"controller": "test"})
+    d = Driver(fake.endpoint, recorder=rec).open()
+    try:
+        fake.accept(d)
+        assert d.wait_frame(0.05) is None  # the welcome is in; no frame yet
+        fake.send(fake.frame(1))
+        fake.send(P.encode(P.Welcome(1, "fake", "robot", "realtime")))  # a new session
+        fake.send(fake.frame(1))  # its first frame (seq starts again)
+        got = d.wait_frame(T)
+        assert got is not None and got.sensor.seq == 1
+        stats = d.stats()
+    finally:
+        d.close()
+        rec.close()
+    log = read_log(path)
+    frames = [(r["k"], r["m"]["seq"]) for r in log.records if r["k"].startswith("frame")]
+    assert frames == [("frame_skipped", 1), ("frame", 1)]
+    assert stats["frames"] == 1 and stats["superseded"] == 1
+
+
 def test_record_over_the_link_and_replay(tmp_path):
     from sim.presets import get_preset
     from tribots.evaluation.sim_server import SimBackend
