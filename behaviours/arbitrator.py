@@ -62,6 +62,7 @@ class PriorityArbitrator(Behaviour):
     def __init__(self, name: str | None = None, options: Sequence[Behaviour | Option] = ()) -> None:
         super().__init__(name)
         self.options: list[Option] = []
+        self._option_names: set[str] = set()
         self.current: int | None = None
         """Index of the option in control, or None."""
         self.last_trace: Trace | None = None
@@ -75,11 +76,18 @@ class PriorityArbitrator(Behaviour):
         """Append an option at the lowest priority so far; returns the arbitrator."""
         if not isinstance(behaviour, Behaviour):
             raise TypeError(f"options must be behaviours, got {type(behaviour).__name__}")
-        if any(behaviour is b for b in self.walk()) or any(self is b for b in behaviour.walk()):
+        # a behaviour has one place: it has no parent yet and is not above this arbitrator
+        # (checked up the parent chain, so that building a tree stays linear in its size)
+        ancestor: Behaviour | None = self
+        while ancestor is not None and ancestor is not behaviour:
+            ancestor = ancestor._parent
+        if ancestor is behaviour or behaviour._parent is not None:
             raise ValueError(f"{behaviour.name!r} is already in the tree of {self.name!r}")
-        if any(o.behaviour.name == behaviour.name for o in self.options):
+        if behaviour.name in self._option_names:
             raise ValueError(f"{self.name!r} already has an option named {behaviour.name!r}")
         self.options.append(Option(behaviour, bool(non_interruptible)))
+        self._option_names.add(behaviour.name)
+        behaviour._parent = self
         return self
 
     def children(self) -> tuple[Behaviour, ...]:

@@ -94,6 +94,9 @@ class Behaviour:
     kind: str = ""
     """Registry name of the behaviour type (``catch``, ``priority``, a plug-in's name ...)."""
 
+    _parent: "Behaviour | None" = None
+    """The arbitrator this behaviour is an option of (set by its ``add``; None: a root)."""
+
     def __init__(self, name: str | None = None) -> None:
         self.name: str = name or self.kind or type(self).__name__
         self.why: str = ""

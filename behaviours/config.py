@@ -53,6 +53,11 @@ __all__ = [
 DEFAULT_TREE = "package:default-tree.toml"
 """The tree shipped with the package."""
 
+MAX_TREE_BYTES = 1 << 20
+"""The largest tree file read (a tree of 10,000 behaviours takes about 300 kB)."""
+MAX_DEPTH = 64
+"""The most levels a tree may have, root and leaves included (the default tree has 3)."""
+
 FLAGS = ("non_interruptible",)
 """Keys of a behaviour table that are flags of its place in the parent, not parameters."""
 RESERVED = ("type", "options", *FLAGS)
@@ -235,9 +240,14 @@ def load_config(path: str | Path | None = None) -> TreeConfig:
     """Read and check a tree file (default: the shipped default tree)."""
     p = resolve_path(path if path is not None else DEFAULT_TREE)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as f:
+            data = f.read(MAX_TREE_BYTES + 1)  # never more: /dev/zero is a file too
     except OSError as e:
         raise ConfigError(f"{p}: cannot read the tree file: {e.strerror or e}") from None
+    if len(data) > MAX_TREE_BYTES:
+        raise ConfigError(f"{p}: the tree file is larger than {MAX_TREE_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ConfigError(f"{p}: the tree file is not UTF-8 text: {e}") from None
     return loads_config(text, source=str(p), base=p.parent)
@@ -256,10 +266,14 @@ def loads_config(
 ) -> TreeConfig:
     """Parse and check a tree given as TOML text; also builds it once, so that every
     parameter a behaviour refuses is reported now rather than at first use."""
+    if len(text) > MAX_TREE_BYTES:
+        raise ConfigError(f"{source}: the tree is larger than {MAX_TREE_BYTES} characters")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{source}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not usable TOML: arrays or tables nested too deep") from None
     types_ = behaviour_types() if types_ is None else types_
 
     def err(where: str, msg: str) -> ConfigError:
@@ -335,6 +349,8 @@ def loads_config(
                 raise err(where, "'options' must be a list of behaviour names (strings)")
             if not opts:
                 raise err(where, "'options' is empty: an arbitrator needs at least one option")
+            if len(parents) + 1 >= MAX_DEPTH:
+                raise err(where, f"the tree is deeper than {MAX_DEPTH} levels (root to leaf)")
             for o in opts:
                 if o in parents or o == name:
                     raise err(where, f"option {o!r} contains itself (a cycle)")

@@ -88,6 +88,7 @@ class BehaviourType:
     error: str | None = None
     """Why the type cannot be used (failed to import, clashes with a built-in name)."""
     _factory: Callable[..., Behaviour] | None = field(default=None, repr=False)
+    _sig: inspect.Signature | None = field(default=None, repr=False)
 
     def load(self) -> Callable[..., Behaviour]:
         """Import the factory; raise ``ImportError`` saying why it cannot be used."""
@@ -116,9 +117,13 @@ class BehaviourType:
         return f"plug-in {self.distribution or '?'} ({self.target})"
 
     def _signature(self) -> inspect.Signature:
+        # read once: a tree asks every node's type several times while it loads
+        if self._sig is not None:
+            return self._sig
         factory = self.load()
         try:
-            return inspect.signature(factory)
+            self._sig = inspect.signature(factory)
+            return self._sig
         except (ValueError, TypeError) as e:
             self.error = f"cannot read the parameters of {self.target}: {e}"
             raise ImportError(self.error) from None

@@ -21,6 +21,7 @@ import sys
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -31,6 +32,8 @@ from tribots.core.report import finite
 MAGIC = b"TRIBOTS-POLICY\n"
 FORMAT_VERSION = 1
 MAX_HEADER = 16 * 1024 * 1024
+MAX_PAYLOAD = 1 << 30
+"""The largest compressed weight table a file may declare (the shipped one is 6.8 MB)."""
 KIND_NAMES = {GRID: "grid", LATTICE: "lattice"}
 
 
@@ -164,23 +167,29 @@ def load_policy_file(path: str | Path) -> PolicyFile:
 
 
 def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
+    # read part by part, each no longer than the one before it says: a file that never ends
+    # (/dev/zero, a pipe) or claims terabytes is refused without reading it all
     try:
-        data = Path(path).read_bytes()
+        with open(path, "rb") as f:
+            return _read_parts(path, f, with_payload)
     except OSError as e:
         raise PolicyFileError(f"{path}: cannot read: {e.strerror or e}") from None
-    if not data.startswith(MAGIC):
+
+
+def _read_parts(path: str | Path, f: BinaryIO, with_payload: bool) -> tuple[dict, bytes]:
+    if f.read(len(MAGIC)) != MAGIC:
         raise PolicyFileError(f"{path}: not a Tribots policy file (no policy header)")
-    pos = len(MAGIC)
-    if len(data) < pos + 4:
+    length = f.read(4)
+    if len(length) < 4:
         raise PolicyFileError(f"{path}: truncated before the header length")
-    (n,) = struct.unpack_from("<I", data, pos)
-    pos += 4
+    (n,) = struct.unpack("<I", length)
     if n > MAX_HEADER:
         raise PolicyFileError(f"{path}: header length {n} is implausible")
-    if len(data) < pos + n:
+    text = f.read(n)
+    if len(text) < n:
         raise PolicyFileError(f"{path}: truncated inside the header")
     try:
-        header = json.loads(data[pos : pos + n].decode())
+        header = json.loads(text.decode())
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise PolicyFileError(f"{path}: the header is not valid JSON: {e}") from None
     if not isinstance(header, dict) or header.get("format") != "tribots-policy":
@@ -208,12 +217,15 @@ def _read(path: str | Path, with_payload: bool) -> tuple[dict, bytes]:
             )
     if header["kind"] not in ("grid", "lattice"):
         raise PolicyFileError(f"{path}: unknown map kind {header['kind']!r}")
-    pos += n
-    payload = data[pos:]
-    if len(payload) != header["payload_bytes"]:
+    declared = header["payload_bytes"]
+    if not 0 <= declared <= MAX_PAYLOAD:
+        raise PolicyFileError(f"{path}: payload size {declared} is implausible")
+    payload = f.read(declared + 1)
+    if len(payload) != declared:
+        taken = f"{len(payload)}" if len(payload) <= declared else f"more than {declared}"
         raise PolicyFileError(
-            f"{path}: truncated or padded: the weights take {len(payload)} bytes, the header "
-            f"says {header['payload_bytes']}"
+            f"{path}: truncated or padded: the weights take {taken} bytes, the header "
+            f"says {declared}"
         )
     if with_payload and hashlib.sha256(payload).hexdigest() != header["payload_sha256"]:
         raise PolicyFileError(f"{path}: checksum mismatch: the weights were altered or damaged")
