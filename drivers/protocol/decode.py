@@ -4,6 +4,7 @@
 nothing else, whatever the input.
 """
 
+import math
 from typing import Any
 
 import msgpack
@@ -22,6 +23,8 @@ from drivers.protocol.messages import (
     OUTCOMES,
     POS_MAX,
     PROTOCOL_VERSION,
+    RESET_POS_MAX,
+    RESET_SPEED_MAX,
     SEQ_MAX,
     STATUS_REASONS,
     SUPPORTED_VERSIONS,
@@ -133,6 +136,9 @@ _ODO = (VEL_MAX, VEL_MAX, OMEGA_MAX_WIRE)
 _XY = (POS_MAX, POS_MAX)
 _ROBOT6 = (POS_MAX, POS_MAX, HEADING_MAX, VEL_MAX, VEL_MAX, OMEGA_MAX_WIRE)
 _BALL4 = (POS_MAX, POS_MAX, VEL_MAX, VEL_MAX)
+_RESET_ROBOT6 = (RESET_POS_MAX, RESET_POS_MAX, HEADING_MAX, RESET_SPEED_MAX, RESET_SPEED_MAX,
+                 OMEGA_MAX_WIRE)  # fmt: skip
+_RESET_BALL4 = (RESET_POS_MAX, RESET_POS_MAX, RESET_SPEED_MAX, RESET_SPEED_MAX)
 
 
 def _p_hello(f: Fields) -> Hello:
@@ -244,10 +250,14 @@ def _p_reset(f: Fields) -> Reset:
     state = None
     s = f.sub("state")
     if s is not None:
-        state = InitialState(
-            robot=s.vector("robot", _ROBOT6, nullable=False),  # type: ignore[arg-type]
-            ball=s.vector("ball", _BALL4, nullable=False),  # type: ignore[arg-type]
-        )
+        robot = s.vector("robot", _RESET_ROBOT6, nullable=False)
+        ball = s.vector("ball", _RESET_BALL4, nullable=False)
+        for what, v in (("robot", robot[3:5]), ("ball", ball[2:4])):  # type: ignore[index]
+            if math.hypot(*v) > RESET_SPEED_MAX:
+                raise BadMessage(
+                    "range", f"reset: {what} speed {math.hypot(*v):.3g} m/s > {RESET_SPEED_MAX}"
+                )
+        state = InitialState(robot=robot, ball=ball)  # type: ignore[arg-type]
     case = None
     c = f.sub("case")
     if c is not None:

@@ -44,7 +44,16 @@ OMEGA_MAX_WIRE = 50.0
 """Heading rates (rad/s)."""
 ACC_MAX_WIRE = 20.0
 """Commanded acceleration per axis (m/s^2); the robot side clips the magnitude to ``a_max``."""
-CASE_COUNT_MAX = 1_000_000
+CASE_COUNT_MAX = 50_000
+"""Largest test set a reset may name: the standard set. A simulator draws the whole set to
+take one case; 50,000 take ~50-80 ms here, inside the watchdog's 100 ms (10^6 took 1.5 s, a
+stalled link)."""
+RESET_POS_MAX = 50.0
+"""Positions (m, per axis) a reset may place robot or ball at: half the wire's ``POS_MAX``."""
+RESET_SPEED_MAX = 5.0
+"""Speeds (m/s) a reset may give robot or ball. With the positions above nothing leaves the
+wire's range within an episode (the ball rolls at most 5²/(2·0.5) = 25 m; the robot moves at
+its ``v_max``), so a reset cannot silence the link."""
 
 OUTCOMES = ("running", "intercept", "contact", "timeout")
 KINDS = ("sim", "robot")
