@@ -1,0 +1,96 @@
+"""The link's limits at their boundaries (issue 12: mutations of these lines passed the whole
+suite): names are limited in bytes, not characters; a message of exactly the size limit is
+taken; and a command whose seq repeats or goes back is dropped as ``order``, applies nothing
+and does not feed the watchdog."""
+
+import time
+
+import msgpack
+import pytest
+import zmq
+
+from drivers import protocol as P
+from drivers.conformance.client import RawLink
+from drivers.robot.backends import DummyBackend
+from drivers.robot.bridge import Bridge
+from tribots.core.types import DriveCommand
+
+T = 5.0  # only a guard: every answer here takes milliseconds
+
+
+def hello_bytes(**fields) -> bytes:
+    return msgpack.packb({**P.to_wire(P.Hello()), **fields})
+
+
+def test_a_name_is_limited_in_bytes_not_characters() -> None:
+    assert P.MAX_NAME == 64
+    ok = "é" * 32  # 64 bytes
+    assert P.decode(hello_bytes(name=ok), accept=P.ROBOT_ACCEPTS).name == ok
+    for name in ("é" * 33, "é" * 40, "x" * 65):  # 66, 80 and 65 bytes (33, 40, 65 characters)
+        with pytest.raises(P.BadMessage) as info:
+            P.decode(hello_bytes(name=name), accept=P.ROBOT_ACCEPTS)
+        assert info.value.reason == "range" and "64 bytes" in str(info.value)
+
+
+def padded_to(n: int) -> bytes:
+    """A valid hello of exactly ``n`` bytes (unknown keys are ignored by design)."""
+    d = P.to_wire(P.Hello())
+    for i in range(15):
+        d[f"pad{i:02d}"] = "x" * 250
+    d["pad99"] = ""
+    d["pad99"] = "x" * (n - len(msgpack.packb(d)) - 1)  # a str of 32-255 has a 2-byte header
+    data = msgpack.packb(d)
+    assert len(data) == n, len(data)
+    return data
+
+
+def test_a_message_of_exactly_the_size_limit_is_taken_and_one_byte_more_is_not() -> None:
+    assert P.MAX_MESSAGE_BYTES == 4096
+    assert isinstance(P.decode(padded_to(4096), accept=P.ROBOT_ACCEPTS), P.Hello)
+    with pytest.raises(P.BadMessage) as info:
+        P.decode(padded_to(4097), accept=P.ROBOT_ACCEPTS)
+    assert info.value.reason == "size"
+
+
+@pytest.fixture
+def lockstep_bridge():
+    b = Bridge(DummyBackend(), "tcp://127.0.0.1:*", mode="lockstep")
+    endpoint = b.open()
+    ctx = zmq.Context()
+    link = RawLink(ctx, endpoint, None)
+    try:
+        yield b, link
+    finally:
+        link.close()
+        ctx.term()
+        b.close()
+
+
+def serve_until(b: Bridge, link: RawLink, done) -> None:
+    end = time.monotonic() + T
+    while time.monotonic() < end:
+        b.run(max_seconds=0.01)
+        link.pump(0.0)
+        if done():
+            return
+    raise AssertionError("the bridge did not answer in time")
+
+
+@pytest.mark.parametrize("second", [5, 4])
+def test_a_repeated_or_older_command_seq_is_dropped_as_order_and_feeds_nothing(
+    lockstep_bridge, second: int
+) -> None:
+    b, link = lockstep_bridge
+    link.hello()
+    serve_until(b, link, lambda: link.last_frame is not None)
+    first = DriveCommand(1.0, 0.0)
+    link.send(P.Command(5, first, link.last_frame.sensor.seq, time.monotonic()))
+    serve_until(b, link, lambda: b.cmd is not None and b.cmd.seq == 5)
+    fed = b.watchdog.last_feed
+    frames = b.counts["frame"]
+    link.send(P.Command(second, DriveCommand(-1.0, 0.0), link.last_frame.sensor.seq, 0.0))
+    serve_until(b, link, lambda: b.drops.total == 1)
+    assert b.drops.by_reason["order"] == 1
+    assert b.cmd.seq == 5 and b.held == first  # the motors carry on with the first
+    assert b.watchdog.last_feed == fed  # a repeat does not keep the motors alive
+    assert b.counts["frame"] == frames  # and does not step a lockstep simulator
