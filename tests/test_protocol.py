@@ -252,9 +252,12 @@ def test_reset_validation():
     bad = P.to_wire(P.Reset(1, case=P.CaseRef(1, 10, 9)))
     bad["case"]["index"] = 10
     assert reason_of(msgpack.packb(bad)) == "range"
+    # both a state and a case: well-formed, so it decodes, and the robot side answers it with
+    # bad_reset (tests/test_reset_bounds.py) rather than dropping it unanswered
     both = P.to_wire(P.Reset(1, state=P.InitialState((0,) * 6, (1, 0, 0, 0))))
     both["case"] = {"seed": 1, "count": 1, "index": 0}
-    assert reason_of(msgpack.packb(both)) == "field"
+    r = P.decode(msgpack.packb(both))
+    assert r.state is not None and r.case == P.CaseRef(1, 1, 0)
 
 
 def test_encode_refuses_what_the_peer_would_drop():

@@ -96,3 +96,35 @@ def test_the_worst_reset_stays_within_the_wire_for_a_whole_episode() -> None:
     x, y = r.truth.robot[:2]
     bx, by = r.truth.ball[:2]
     assert max(abs(x), abs(y), abs(bx), abs(by)) < P.POS_MAX
+
+
+def test_a_reset_with_both_state_and_case_is_answered_with_bad_reset() -> None:
+    import time
+
+    import zmq
+
+    from drivers.conformance.client import RawLink
+    from drivers.robot.bridge import Bridge
+
+    b = Bridge(SimBackend(get_preset("lattice")), "tcp://127.0.0.1:*", mode="lockstep")
+    ctx = zmq.Context()
+    link = RawLink(ctx, b.open(), None)
+    try:
+        link.hello()
+        end = time.monotonic() + 5.0
+        both = reset_bytes(**state(), case={"seed": 1, "count": 10, "index": 0})
+        sent = False
+        errors: list[P.Error] = []
+        while time.monotonic() < end and not errors:
+            b.run(max_seconds=0.01)
+            link.pump(0.0)
+            if link.last_frame is not None and not sent:
+                sent = link.raw(both)
+            errors = [m for _, m in link.log if isinstance(m, P.Error)]
+        assert errors and errors[0].code == "bad_reset" and errors[0].ref_seq == 1
+        assert "not both" in errors[0].message
+        assert b.drops.total == 0  # answered, not dropped as a bad message
+    finally:
+        link.close()
+        ctx.term()
+        b.close()

@@ -264,8 +264,6 @@ def _p_reset(f: Fields) -> Reset:
         count = c.integer("count", 1, CASE_COUNT_MAX)
         index = c.integer("index", 0, count - 1)
         case = CaseRef(seed=c.integer("seed", 0, SEQ_MAX), count=count, index=index)
-    if state is not None and case is not None:
-        raise BadMessage("field", "reset: give 'state' or 'case', not both")
     return Reset(seq=f.integer("seq", 0, SEQ_MAX), state=state, case=case)
 
 

@@ -418,6 +418,11 @@ class Bridge:
 
     def _on_reset(self, ident: bytes, msg: P.Reset) -> None:
         self.counts["reset"] += 1
+        if msg.state is not None and msg.case is not None:
+            # well-formed but contradictory: answered, so the controller is not left waiting
+            err = "give 'state' or 'case', not both"
+            self._send(ident, P.Error("bad_reset", err, ref_seq=msg.seq))
+            return
         try:
             self.backend.reset(msg)
         except ResetUnsupported as e:
