@@ -372,7 +372,14 @@ def test_a_frame_waiting_when_a_welcome_arrives_is_still_in_the_log(fake, tmp_pa
         assert d.wait_frame(0.05) is None  # the welcome is in; no frame yet
         fake.send(fake.frame(1))
         fake.send(P.encode(P.Welcome(1, "fake", "robot", "realtime")))  # a new session
-        fake.send(fake.frame(1))  # its first frame (seq starts again)
+        # receive both without handing the frame out (poll would hand it out at once if it
+        # came alone): the frame is waiting when the welcome arrives
+        end = time.monotonic() + T
+        while d.counts["welcome"] < 2 and time.monotonic() < end:
+            d.sock.poll(10)
+            d._drain()
+        assert d.counts["welcome"] == 2
+        fake.send(fake.frame(1))  # the new session's first frame (seq starts again)
         got = d.wait_frame(T)
         assert got is not None and got.sensor.seq == 1
         stats = d.stats()

@@ -94,3 +94,53 @@ def test_a_repeated_or_older_command_seq_is_dropped_as_order_and_feeds_nothing(
     assert b.cmd.seq == 5 and b.held == first  # the motors carry on with the first
     assert b.watchdog.last_feed == fed  # a repeat does not keep the motors alive
     assert b.counts["frame"] == frames  # and does not step a lockstep simulator
+
+
+def test_strangers_are_dropped_unread_beyond_a_small_budget() -> None:
+    """Issue 12, defect 9: a flood from a stranger cost the session its frame rate. Only the
+    controller in session is always decoded; a stranger gets a few small messages per drain
+    (enough to say hello or take over), the rest is dropped before decoding."""
+    from drivers.robot.bridge import STRANGER_BUDGET, STRANGER_MAX_BYTES
+
+    b = Bridge(DummyBackend(), "tcp://127.0.0.1:*")
+    b.peer = b"controller"
+    small, big = b"x" * 100, b"x" * (STRANGER_MAX_BYTES + 1)
+    b._stranger_budget = STRANGER_BUDGET
+    assert [b._admit(b"stranger", [b"stranger", small]) for _ in range(STRANGER_BUDGET + 2)] == (
+        [True] * STRANGER_BUDGET + [False, False]
+    )
+    assert all(b._admit(b"controller", [b"controller", big]) for _ in range(100))
+    b._stranger_budget = STRANGER_BUDGET
+    assert not b._admit(b"stranger", [b"stranger", big])
+    assert b._admit(b"stranger", [b"stranger", b"x" * STRANGER_MAX_BYTES])
+    assert not b._admit(b"stranger", [b"stranger", small, small])  # multipart: not a hello
+
+
+def test_a_strangers_large_messages_are_never_decoded_and_the_session_goes_on(
+    lockstep_bridge, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from drivers.robot.bridge import STRANGER_MAX_BYTES
+
+    b, link = lockstep_bridge
+    link.hello()
+    serve_until(b, link, lambda: link.last_frame is not None)
+    decoded: list[int] = []
+    real = P.decode
+
+    def counting(data, *a, **k):
+        decoded.append(len(data))
+        return real(data, *a, **k)
+
+    monkeypatch.setattr(P, "decode", counting)
+    ctx = zmq.Context()
+    stranger = RawLink(ctx, b.bound, None)
+    try:
+        junk = b"\x81" + b"x" * STRANGER_MAX_BYTES  # larger than any hello
+        sent = sum(stranger.raw(junk) for _ in range(300))
+        serve_until(b, link, lambda: b.drops.by_reason["peer"] >= sent > 0)
+        assert not [n for n in decoded if n > STRANGER_MAX_BYTES]
+        seq = link.command(DriveCommand(0.5, 0.0))  # the session's controller still commands
+        serve_until(b, link, lambda: b.cmd is not None and b.cmd.seq == seq)
+    finally:
+        stranger.close()
+        ctx.term()

@@ -39,6 +39,11 @@ log = logging.getLogger(__name__)
 
 MAX_DRAIN = 256
 """Messages handled in one go before the bridge looks at its clock again."""
+STRANGER_BUDGET = 8
+"""Messages from anyone but the controller in session decoded per drain (hellos, a takeover)."""
+STRANGER_MAX_BYTES = 512
+"""A hello is under 200 bytes; a stranger's message larger than this is dropped unread."""
+_STRANGER_DROPPED = P.BadMessage("peer", "a stranger's message beyond its budget, unread")
 
 
 class Bridge:
@@ -82,6 +87,7 @@ class Bridge:
         self.last_tx = 0.0
         self.last_rx = 0.0
         self._hello_required_sent: dict[bytes, float] = {}
+        self._stranger_budget = STRANGER_BUDGET
         self.ctx: zmq.Context | None = None
         self.sock: zmq.Socket | None = None
         self._auth = None
@@ -302,6 +308,7 @@ class Bridge:
 
     def _drain(self) -> None:
         assert self.sock is not None
+        self._stranger_budget = STRANGER_BUDGET
         for _ in range(MAX_DRAIN):
             try:
                 parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
@@ -311,6 +318,9 @@ class Bridge:
                 log.warning("bridge: receive failed: %s", e)
                 return
             ident = parts[0]
+            if not self._admit(ident, parts):
+                self.drops.drop(_STRANGER_DROPPED)
+                continue
             if len(parts) != 2:
                 self.drops.drop(
                     P.BadMessage("multipart", f"{len(parts) - 1} parts, a message is one"),
@@ -321,6 +331,18 @@ class Bridge:
                 self._handle(ident, parts[1])
             except P.BadMessage as e:
                 self.drops.drop(e, self._who(ident))
+
+    def _admit(self, ident: bytes, parts: list[bytes]) -> bool:
+        """Whether a message is worth decoding. The session's controller: always. Anyone
+        else can only be saying hello, which is small: a larger message, or more than
+        ``STRANGER_BUDGET`` messages from strangers in one drain, is dropped unread, so that a
+        flood costs the session a receive and a comparison per message."""
+        if ident == self.peer:
+            return True
+        if self._stranger_budget <= 0 or len(parts) != 2 or len(parts[1]) > STRANGER_MAX_BYTES:
+            return False
+        self._stranger_budget -= 1
+        return True
 
     def _who(self, ident: bytes) -> str:
         if ident == self.peer:
