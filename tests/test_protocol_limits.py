@@ -144,3 +144,46 @@ def test_a_strangers_large_messages_are_never_decoded_and_the_session_goes_on(
     finally:
         stranger.close()
         ctx.term()
+
+
+def test_a_command_counts_from_its_arrival_not_from_when_it_is_handled(lockstep_bridge) -> None:
+    """Issue 12, defect 8: the watchdog is fed with the time a command was taken off the
+    socket, so a backlog handled later does not keep the motors alive longer."""
+    b, link = lockstep_bridge
+    link.hello()
+    serve_until(b, link, lambda: link.last_frame is not None)
+    data = P.encode(P.Command(7, DriveCommand(1.0, 0.0), link.last_frame.sensor.seq, 0.0))
+    b._handle(b.peer, data, 1234.5)  # as if it had arrived at 1234.5 and is handled now
+    assert b.cmd.seq == 7 and b.watchdog.last_feed == 1234.5
+
+
+def test_the_motor_boards_get_their_own_timeout_when_they_have_one() -> None:
+    from drivers.robot.hardware import (
+        BOARD_TIMEOUT_S,
+        FixedLocalisation,
+        HardwareBackend,
+        RecordingMotorBoard,
+    )
+
+    assert P.WATCHDOG_S < BOARD_TIMEOUT_S <= 0.15
+    board = RecordingMotorBoard()
+    HardwareBackend(board, FixedLocalisation())
+    assert board.timeout == BOARD_TIMEOUT_S
+    board = RecordingMotorBoard()
+    HardwareBackend(board, FixedLocalisation(), board_timeout=None)
+    assert board.timeout is None
+
+    class Plain:  # a board without the optional method still works
+        def set_wheel_speeds(self, speeds):
+            pass
+
+        def wheel_speeds(self):
+            return (0.0, 0.0, 0.0)
+
+        def stop(self):
+            pass
+
+    HardwareBackend(Plain(), FixedLocalisation())
+    for bad in (0.0, -0.1, 1.5):
+        with pytest.raises(ValueError, match="board_timeout"):
+            HardwareBackend(RecordingMotorBoard(), FixedLocalisation(), board_timeout=bad)

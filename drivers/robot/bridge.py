@@ -317,6 +317,7 @@ class Bridge:
             except zmq.ZMQError as e:
                 log.warning("bridge: receive failed: %s", e)
                 return
+            t_rx = time.monotonic()  # the stamp of arrival: what the watchdog counts from
             ident = parts[0]
             if not self._admit(ident, parts):
                 self.drops.drop(_STRANGER_DROPPED)
@@ -328,7 +329,7 @@ class Bridge:
                 )
                 continue
             try:
-                self._handle(ident, parts[1])
+                self._handle(ident, parts[1], t_rx)
             except P.BadMessage as e:
                 self.drops.drop(e, self._who(ident))
 
@@ -349,8 +350,9 @@ class Bridge:
             return f"controller {self.peer_name!r}"
         return f"peer {ident.hex()}"
 
-    def _handle(self, ident: bytes, data: bytes) -> None:
-        now = time.monotonic()
+    def _handle(self, ident: bytes, data: bytes, now: float) -> None:
+        """One message received at ``now`` (its arrival, not the time it is handled: with a
+        backlog the two differ, and a command must not keep the motors alive longer)."""
         msg = P.decode(data, accept=P.ROBOT_ACCEPTS, version=self.version)
         if isinstance(msg, P.Hello):
             self._on_hello(ident, msg)

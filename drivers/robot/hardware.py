@@ -28,6 +28,10 @@ from tribots.core.types import DriveCommand
 
 Wheels = tuple[float, float, float]
 
+BOARD_TIMEOUT_S = 0.15
+"""The motor boards' own timeout: a little past the bridge's 100 ms watchdog, so the boards act
+only when the bridge itself could not."""
+
 
 class MotorBoard(Protocol):
     """The motor controllers of the three wheels (one PID speed loop each, on the boards)."""
@@ -43,6 +47,10 @@ class MotorBoard(Protocol):
     def stop(self) -> None:
         """Set every wheel to zero speed at once (the boards brake)."""
         ...
+
+    # Optional: set_timeout(seconds) -- the boards stop the wheels by themselves when no
+    # set-point has come for this long, the last line of defence when the bridge's own process
+    # stalls (docs/protocol.md, section 7). HardwareBackend calls it once if the board has it.
 
 
 class Localisation(Protocol):
@@ -120,7 +128,13 @@ class HardwareBackend:
         v_max: float = 2.5,
         wheel_speed_max: float = 80.0,
         cycle_s: float = CYCLE_DT,
+        board_timeout: float | None = BOARD_TIMEOUT_S,
     ) -> None:
+        if board_timeout is not None and not (0.0 < board_timeout <= 1.0):
+            raise ValueError(f"board_timeout must be in (0, 1] s or None, got {board_timeout!r}")
+        set_timeout = getattr(board, "set_timeout", None)
+        if board_timeout is not None and callable(set_timeout):
+            set_timeout(board_timeout)
         self.board = board
         self.localisation = localisation
         self.kin = kinematics or ThreeWheelKinematics()
@@ -198,6 +212,11 @@ class RecordingMotorBoard:
         self.setpoints: Wheels = (0.0, 0.0, 0.0)
         self.history: list[Wheels] = []
         self.stops = 0
+        self.timeout: float | None = None
+        """The board's own timeout, once set."""
+
+    def set_timeout(self, seconds: float) -> None:
+        self.timeout = float(seconds)
 
     def set_wheel_speeds(self, speeds: Wheels) -> None:
         self.setpoints = (float(speeds[0]), float(speeds[1]), float(speeds[2]))
