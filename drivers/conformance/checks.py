@@ -17,6 +17,7 @@ from drivers import protocol as P
 from drivers.conformance.bad_input import bad_input_counted, bad_input_survival
 from drivers.conformance.client import frame_where, is_msg
 from drivers.conformance.session import Result, Session
+from drivers.conformance.strict import old_seq, size_limit, takeover
 from tribots.core.types import DriveCommand
 
 # ----------------------------------------------------------------------------- session
@@ -292,23 +293,6 @@ def reset(s: Session) -> Result:
     )
 
 
-def takeover(s: Session) -> Result:
-    """A second controller takes over; it is the one the next checks use."""
-    mark = s.link.mark()
-    second = s.new_link()
-    second.hello()
-    got = second.wait(is_msg(P.Welcome), s.timeout)
-    old = s.link.wait(is_msg(P.Error, code="replaced"), s.timeout, since=mark)
-    s.link = second
-    ok = got is not None and old is not None
-    return ok, (
-        "a new hello takes over; the old controller is told 'replaced'"
-        if ok
-        else f"welcome to the new controller: {got is not None}; 'replaced' to the old one: "
-        f"{old is not None}"
-    )
-
-
 def bye(s: Session) -> Result:
     """A fresh command right before bye, so the watchdog has no reason to act first; if it
     still did (the peer's host stalled past the watchdog limit between the two), the motors
@@ -350,7 +334,9 @@ CHECKS: tuple[tuple[str, Callable[[Session], Result | None]], ...] = (
     ("frame_rate", frame_rate),
     ("frame_order", frame_order),
     ("command_echo", command_echo),
+    ("old_seq", old_seq),
     ("ping_pong", ping_pong),
+    ("size_limit", size_limit),
     ("watchdog", watchdog),
     ("idle_heartbeat", idle_heartbeat),
     ("watchdog_resume", watchdog_resume),

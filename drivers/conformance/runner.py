@@ -6,7 +6,7 @@ in order, each timed; if the handshake fails nothing else can run. :func:`summar
 """
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,8 +40,12 @@ def run_conformance(
     *,
     timeout: float = 2.0,
     progress: Callable[[Check], None] | None = None,
+    only: Collection[str] | None = None,
 ) -> list[Check]:
-    """Run every check against the robot-side peer at ``endpoint``; the results in order."""
+    """Run every check (or the handshake and those named in ``only``) against the robot-side
+    peer at ``endpoint``; the results in order."""
+    if only is not None and (unknown := set(only) - {name for name, _ in CHECKS}):
+        raise ValueError(f"no such check: {', '.join(sorted(unknown))}")
     ctx = zmq.Context()
     links: list[RawLink] = []
     checks: list[Check] = []
@@ -64,6 +68,8 @@ def run_conformance(
     session = Session(new_link, timeout, amend)
     try:
         for name, check in CHECKS:
+            if only is not None and name != "handshake" and name not in only:
+                continue
             t0 = time.monotonic()
             result = check(session)
             if result is None:  # not for this kind of peer
