@@ -2,8 +2,10 @@
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +40,31 @@ def _json_default(o: object) -> object:
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+SEED_MAX = 2**63 - 1
+"""Seeds are non-negative integers below 2^63 (what NumPy's generators and the wire take)."""
+
+
+def bounded(kind: type[int] | type[float], lo: float, hi: float) -> Callable[[str], Any]:
+    """An argparse ``type``: a finite ``kind`` within ``[lo, hi]``, else argparse's usage
+    error naming the range, before any work starts (``--cases 10**14`` must not reach
+    numpy, nor ``--max-seconds nan`` a loop)."""
+
+    def parse(text: str) -> int | float:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{'an integer' if kind is int else 'a number'} is needed, got {text!r}"
+            ) from None
+        if not (math.isfinite(v) and lo <= v <= hi):
+            show = (lambda x: f"{x:,}") if kind is int else (lambda x: f"{x:g}")
+            raise argparse.ArgumentTypeError(f"must be from {show(lo)} to {show(hi)}, got {text}")
+        return v
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
 
 
 def preset_arg(name: str):

@@ -5,7 +5,15 @@ import signal
 import sys
 import threading
 
-from tribots.cli.common import UsageError, add_command, emit, preset_arg, preset_names
+from tribots.cli.common import (
+    SEED_MAX,
+    UsageError,
+    add_command,
+    bounded,
+    emit,
+    preset_arg,
+    preset_names,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,7 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="one cycle and one frame per command (fast tests)",
     )
     s.add_argument("--noisy", action="store_true", help="sensor noise of a real robot (seeded)")
-    s.add_argument("--seed", type=int, default=1, help="seed of noise and cases (default 1)")
+    s.add_argument(
+        "--seed",
+        type=bounded(int, 0, SEED_MAX),
+        default=1,
+        help="seed of noise and cases (default 1)",
+    )
     s.add_argument(
         "--auto-reset", action="store_true", help="start the next case when an episode ends"
     )
@@ -50,7 +63,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--allow-remote", action="store_true", help="allow binding a non-loopback address"
     )
-    s.add_argument("--max-seconds", type=float, help="stop after this many seconds")
+    s.add_argument(
+        "--max-seconds", type=bounded(float, 0.001, 1e7), help="stop after this many seconds"
+    )
     s.set_defaults(fn=run_serve)
 
 
@@ -69,8 +84,6 @@ def run_serve(args: argparse.Namespace) -> int:
         check_bind_endpoint(args.endpoint, args.allow_remote)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    if args.max_seconds is not None and args.max_seconds <= 0:
-        raise UsageError(f"--max-seconds must be positive, got {args.max_seconds}")
     stop = threading.Event()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
 
