@@ -15,6 +15,10 @@
 * Commitment (looser): the state lies inside the whole box and the ball still rolls
   (``release_speed``). Leaving the box is where training ended a trajectory as failed.
 
+With ``lookahead = K`` (1..4) each decision plans K actions ahead on the reference model, the
+learned Q at the leaves (:mod:`tribots.core.planner`), from the world it is given; ``v_max`` is
+the robot's speed limit the plan assumes. ``lookahead = 0`` (the default) is the greedy policy.
+
 With ``gated = false`` the behaviour plays the policy wherever there is a ball (the policy
 alone, as ``tribots eval`` scores it; for comparisons).
 
@@ -30,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from behaviours.base import Behaviour, describe_path, resolve_path, usable
-from behaviours.params import between, count, require
+from behaviours.handcoded import DEFAULT_V_MAX
+from behaviours.params import between, count, positive, require
 from tribots.core.approx import features, q_values
 from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import (
@@ -41,7 +46,22 @@ from tribots.core.mdp import (
     mdp_state,
     mirror_action,
 )
+from tribots.core.planner import MAX_LOOKAHEAD, Planner
 from tribots.core.policyfile import PolicyFile, PolicyFileError, load_policy_file
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    OMEGA,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+)
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = ["DEFAULT_POLICY", "LearnedIntercept", "load_policy_cached"]
@@ -93,6 +113,8 @@ class LearnedIntercept(Behaviour):
         margin: ... and this fraction of each range inside the working area's outer edges
         release_speed: committed while the ball rolls at least this fast (m/s) inside the area
         gated: false: invocable wherever there is a ball (the policy alone)
+        lookahead: actions to plan ahead on the model at each decision (0: greedy; at most 4)
+        v_max: robot speed limit (m/s) the plan assumes
     """
 
     kind = "learned_intercept"
@@ -107,8 +129,16 @@ class LearnedIntercept(Behaviour):
         margin: float = 0.05,
         release_speed: float = 0.05,
         gated: bool = True,
+        lookahead: int = 0,
+        v_max: float = DEFAULT_V_MAX,
     ) -> None:
         super().__init__(name)
+        self.lookahead = count("lookahead", lookahead, 0)
+        require(
+            lookahead <= MAX_LOOKAHEAD,
+            f"lookahead must be <= {MAX_LOOKAHEAD} (8 ** lookahead sequences), got {lookahead}",
+        )
+        self.v_max = positive("v_max", v_max)
         self.hold_cycles = count("hold_cycles", hold_cycles, 1)
         self.min_speed = between("min_speed", min_speed, 0.0, math.inf)
         self.max_angle = between("max_angle", max_angle, 0.0, 90.0)
@@ -145,6 +175,8 @@ class LearnedIntercept(Behaviour):
         self._acc = (0.0, 0.0)
         self.action = -1
         """The action being held (-1 before the first)."""
+        self._planner = Planner(m, self._mirror, self.v_max, self.lookahead)
+        self._row = np.zeros(STATE_SIZE)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -157,6 +189,12 @@ class LearnedIntercept(Behaviour):
         q_values(m.W, self._idx, self._w, k, self._q)
         mirror_action(0)
         action_acceleration(0, 1.0, 0.0)
+        if self.lookahead:
+            self._row[:] = 0.0
+            self._row[BX] = 1.0
+            self._row[BUX] = -1.0
+            self._row[BSPEED] = 1.0
+            self._planner.plan(self._row)
 
     def parameters(self) -> dict[str, object]:
         p = dict(super().parameters())
@@ -225,6 +263,26 @@ class LearnedIntercept(Behaviour):
         a = int(np.argmax(self._q))  # the first of equal values, as training's greedy
         return (mirror_action(a) if mirrored else a), u
 
+    def state_row(self, world: WorldState, u: tuple[float, float]) -> np.ndarray:
+        """``world`` as a state row of the reference model (``tribots.core.state``), the ball
+        rolling along ``u``; the row is the behaviour's own, overwritten by the next call."""
+        r = world.robot
+        b = world.ball
+        s = self._row
+        s[RX], s[RY], s[RVX], s[RVY] = r.x, r.y, r.vx, r.vy
+        s[HEADING], s[OMEGA] = r.heading, r.omega
+        s[BX], s[BY], s[BUX], s[BUY] = b.x, b.y, u[0], u[1]
+        s[BSPEED] = math.hypot(b.vx, b.vy)
+        return s
+
+    def decide(self, world: WorldState) -> tuple[int, tuple[float, float]]:
+        """The action to take in ``world``: greedy, or planned ``lookahead`` actions ahead."""
+        if self.lookahead == 0:
+            return self.greedy(world)
+        u = self._direction(world)
+        a, _ = self._planner.plan(self.state_row(world, u))
+        return a, u
+
     # -- the contract ------------------------------------------------------------------------
 
     def _check(self, world: WorldState, strict: bool) -> bool:
@@ -273,7 +331,7 @@ class LearnedIntercept(Behaviour):
             return DriveCommand.stop()
         self._u = u
         if self._k == 0:
-            self.action, ud = self.greedy(world)
+            self.action, ud = self.decide(world)
             self._acc = action_acceleration(self.action, ud[0], ud[1])
         self._k = (self._k + 1) % self.hold_cycles
         b = world.ball

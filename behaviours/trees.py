@@ -13,16 +13,23 @@ from typing import Any
 from behaviours.arbitrator import PriorityArbitrator
 from behaviours.base import Behaviour
 from behaviours.catch import CatchIntercept
-from behaviours.handcoded import Stop
+from behaviours.handcoded import DEFAULT_V_MAX, Stop
 from behaviours.learned import LearnedIntercept
 
 __all__ = ["catch_alone", "learned_alone", "preset_defaults"]
 
 
-def learned_alone(policy: str | Path, name: str = "learned alone") -> Behaviour:
+def learned_alone(
+    policy: str | Path,
+    name: str = "learned alone",
+    lookahead: int = 0,
+    v_max: float = DEFAULT_V_MAX,
+) -> Behaviour:
     """A tree that plays a learned policy wherever there is a ball (no working-area gate), as
-    the batch scorer plays it."""
-    learned = LearnedIntercept("learned", policy=policy, gated=False)
+    the batch scorer plays it; planning ``lookahead`` actions ahead for a robot of ``v_max``."""
+    learned = LearnedIntercept(
+        "learned", policy=policy, gated=False, lookahead=lookahead, v_max=v_max
+    )
     return PriorityArbitrator(name, [learned, Stop()])
 
 

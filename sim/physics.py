@@ -2,33 +2,24 @@
 
 The order inside a step is the spec's: robot velocity and position, robot heading (aimed at
 the ball before it moves), ball, contact check. ``physics_step`` works on one state row so
-that the batch runner here and the Q-learning kernels share it.
+that the batch runner here and the Q-learning kernels share it. The motion law, the drive's
+clip and the touch test are core's (:mod:`tribots.core.model`, :mod:`tribots.core.contact`),
+shared with the behaviours that plan on the model; they are re-exported here.
 """
-
-import math
 
 import numpy as np
 from numba import njit
 
-from tribots.core.constants import (
-    A_MAX,
-    BALL_RADIUS,
-    CYCLE_STEPS,
-    FACE_HALF_WIDTH,
-    FACE_X,
-    INTERCEPT_MAX_REL_SPEED,
-    ROBOT_RADIUS,
-)
-from tribots.core.model import motion
+from tribots.core.constants import CYCLE_STEPS
+from tribots.core.contact import body_distance, touch_outcome
+from tribots.core.model import clip_acceleration, motion
 from tribots.core.state import (
     BSPEED,
     BUX,
     BUY,
     BX,
     BY,
-    CONTACT,
     HEADING,
-    INTERCEPT,
     OMEGA,
     RUNNING,
     RVX,
@@ -38,40 +29,7 @@ from tribots.core.state import (
     TIMEOUT,
 )
 
-_TOUCH_RADIUS_SQ = (ROBOT_RADIUS + BALL_RADIUS) ** 2 * (1.0 + 1e-9)
-
-
-@njit(cache=True)
-def body_distance(cx: float, cy: float) -> tuple[float, bool]:
-    """Distance from a point in the robot frame to the body, and whether it faces the front.
-
-    The body is the disc of radius 0.25 m cut at x = 0.15 m. Points inside the disc part give
-    a negative distance; the spec only asks whether the distance is at most the ball radius.
-    """
-    if cx >= FACE_X and abs(cy) <= FACE_HALF_WIDTH:
-        return cx - FACE_X, True
-    r = math.sqrt(cx * cx + cy * cy)
-    if ROBOT_RADIUS * cx <= FACE_X * r:
-        return r - ROBOT_RADIUS, False
-    dy = abs(cy) - FACE_HALF_WIDTH
-    return math.sqrt((cx - FACE_X) ** 2 + dy * dy), False
-
-
-@njit(cache=True)
-def clip_acceleration(ax: float, ay: float) -> tuple[float, float]:
-    """Scale a commanded acceleration to at most ``A_MAX``; non-finite commands become zero."""
-    if not (math.isfinite(ax) and math.isfinite(ay)):
-        return 0.0, 0.0
-    n = math.sqrt(ax * ax + ay * ay)
-    if n > A_MAX:
-        if math.isinf(n):
-            # the squares overflowed (|a| > ~1e154): scale down first to keep the direction
-            m = max(abs(ax), abs(ay))
-            ax /= m
-            ay /= m
-            n = math.sqrt(ax * ax + ay * ay)
-        return ax * A_MAX / n, ay * A_MAX / n
-    return ax, ay
+__all__ = ["advance_cycle", "body_distance", "clip_acceleration", "physics_step"]
 
 
 @njit(cache=True)
@@ -107,25 +65,8 @@ def physics_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> int:
     s[BX] = bx
     s[BY] = by
     s[BSPEED] = sp_new
-    # (4) contact, in the robot frame; no body point is farther than ROBOT_RADIUS from the
-    # centre, so a ball centre beyond ROBOT_RADIUS + BALL_RADIUS cannot touch (skip the trig)
-    dx = s[BX] - s[RX]
-    dy = s[BY] - s[RY]
-    if dx * dx + dy * dy > _TOUCH_RADIUS_SQ:
-        return RUNNING
-    c = math.cos(s[HEADING])
-    sn = math.sin(s[HEADING])
-    cx = c * dx + sn * dy
-    cy = -sn * dx + c * dy
-    dist, front = body_distance(cx, cy)
-    if dist > BALL_RADIUS:
-        return RUNNING
-    if front:
-        rvx = s[BUX] * sp_new - vx
-        rvy = s[BUY] * sp_new - vy
-        if rvx * rvx + rvy * rvy <= INTERCEPT_MAX_REL_SPEED**2:
-            return INTERCEPT
-    return CONTACT
+    # (4) contact
+    return touch_outcome(rx, ry, h, vx, vy, bx, by, s[BUX], s[BUY], sp_new)
 
 
 @njit(cache=True)

@@ -7,10 +7,10 @@ from tribots.cli.common import (
     UsageError,
     add_command,
     emit,
-    policy_arg,
     preset_arg,
     preset_names,
 )
+from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct, seconds
 
 
@@ -29,12 +29,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=DEFAULT_TEST_SEED,
         help=f"seed of the test set (default: {DEFAULT_TEST_SEED}, the standard test set)",
     )
+    add_lookahead(p, "a policy file")
 
 
 def run(args: argparse.Namespace) -> int:
     from sim import score_policy
+    from tribots.learning.policies import PolicyFileError, PolicyNotFound, load_policy
 
-    policy, trained_on = policy_arg(args.policy)
+    lookahead = lookahead_arg(args) or 0
+    try:
+        policy, trained_on = load_policy(args.policy, lookahead)
+    except (PolicyNotFound, PolicyFileError, ValueError) as e:
+        raise UsageError(str(e)) from None
     preset = preset_arg(args.preset or trained_on or "lattice")
     if trained_on and trained_on != preset.name:
         print(

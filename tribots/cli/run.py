@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from tribots.cli.common import UsageError, add_command, emit, preset_arg, preset_names
+from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct
 
 
@@ -69,6 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="play one policy alone instead of the tree: learned (the shipped policy), catch, "
         "or a policy file (default: tree; lab: learned)",
     )
+    add_lookahead(g, "the learned policy alone, or the tree's learned_intercept,")
     g.add_argument(
         "--no-compensation",
         dest="compensate",
@@ -121,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
     if args.policy not in (None, "tree", "learned", "catch") and not Path(args.policy).is_file():
         raise UsageError(f"--policy: no such policy file {args.policy!r} (or tree, learned, "
                          "catch)")  # fmt: skip
+    lookahead = lookahead_arg(args)
+    if lookahead and args.policy == "catch":
+        raise UsageError("--lookahead is for learned policies; catch does not plan")
     if args.config and not Path(args.config).is_file():
         raise UsageError(f"--config: no such tree file {args.config!r}")
     if args.seconds is not None and not args.seconds > 0:
@@ -136,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         tree=args.config,
         policy=args.policy,
+        lookahead=lookahead,
         compensate=args.compensate,
         out=None if args.no_plots else args.out,
         curve=args.curve,

@@ -16,6 +16,7 @@ from tribots.cli.common import (
     preset_names,
     progress_line,
 )
+from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct, seconds
 
 ALONE = ("learned", "catch")
@@ -49,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "learned policy, played everywhere), 'catch', both (default: learned,catch) or 'none'",
     )
     p.add_argument("--policy", help="policy file for 'learned alone' (default: the tree's)")
+    add_lookahead(p, "'learned alone' and the tree's learned_intercept (unless its table sets it)")
     p.add_argument(
         "--world",
         choices=["truth", "estimate", "both"],
@@ -72,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from tribots.evaluation.scenario import run_scenarios
 
     preset = preset_arg(args.preset)
+    lookahead = lookahead_arg(args)
     if args.cases <= 0:
         raise UsageError(f"--cases must be positive, got {args.cases}")
     compare = [] if args.compare == "none" else [c for c in args.compare.split(",") if c]
@@ -79,9 +82,12 @@ def run(args: argparse.Namespace) -> int:
     if bad:
         raise UsageError(f"--compare: unknown {bad[0]!r}; use learned, catch, both or none")
     notes: list[str] = []
+    d = preset_defaults(preset)
+    if lookahead is not None:
+        d["lookahead"] = lookahead
     try:
         cfg = load_config(args.config)
-        probe = cfg.build(preset_defaults(preset))
+        probe = cfg.build(d)
     except ConfigError as e:
         raise UsageError(str(e)) from None
     progress = None if args.quiet else progress_line
@@ -100,11 +106,12 @@ def run(args: argparse.Namespace) -> int:
             notes.append("no learned alone: the tree has no learned_intercept (give --policy)")
         else:
             try:
-                learned_alone(policy)
+                learned_alone(policy, lookahead=lookahead or 0, v_max=preset.v_max)
             except (PolicyFileError, ValueError) as e:
                 raise UsageError(str(e)) from None
     results = []
-    d = preset_defaults(preset)
+    k = lookahead or 0
+    alone = "learned alone" + (f" (lookahead {k})" if k else "")
     for world in sources[args.world]:
         if world == "estimate":
             source = lambda: EstimateSource(noisy=not args.clean, seed=args.seed)  # noqa: E731
@@ -112,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             source = TruthSource
         runs = [(tree_name, lambda: cfg.build(d))]
         if policy is not None:
-            runs.append(("learned alone", lambda: learned_alone(policy)))
+            runs.append((alone, lambda: learned_alone(policy, lookahead=k, v_max=preset.v_max)))
         if "catch" in compare:
             runs.append(("catch alone", lambda: catch_alone(preset)))
         for name, make in runs:

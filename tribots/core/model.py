@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from tribots.core.constants import (
+    A_MAX,
     BALL_DECEL,
     HEADING_GAIN,
     OMEGA_DOT_MAX,
@@ -177,3 +178,23 @@ def motion_step(s: np.ndarray, ax: float, ay: float, v_max: float) -> None:
         ay,
         v_max,
     )
+
+
+@njit(cache=True)
+def clip_acceleration(ax: float, ay: float) -> tuple[float, float]:
+    """Scale a commanded acceleration to at most ``A_MAX``; non-finite commands become zero.
+
+    The drive's limit, applied to every command before :func:`motion` (the simulator, and a
+    planner rolling the model out, clip alike)."""
+    if not (math.isfinite(ax) and math.isfinite(ay)):
+        return 0.0, 0.0
+    n = math.sqrt(ax * ax + ay * ay)
+    if n > A_MAX:
+        if math.isinf(n):
+            # the squares overflowed (|a| > ~1e154): scale down first to keep the direction
+            m = max(abs(ax), abs(ay))
+            ax /= m
+            ay /= m
+            n = math.sqrt(ax * ax + ay * ay)
+        return ax * A_MAX / n, ay * A_MAX / n
+    return ax, ay

@@ -71,6 +71,8 @@ class RunOptions:
     """Free run (a robot): stop after this long."""
     truth: bool | None = None
     """Also run the same controller in-process on the true state (default: lab only)."""
+    lookahead: int | None = None
+    """Actions the learned policy plans ahead (None: a policy alone is greedy, a tree's own)."""
 
     def resolved(self) -> "RunOptions":
         from sim.cases import DEFAULT_TEST_SEED
@@ -93,7 +95,9 @@ def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerCo
         policy = str(Path(policy).expanduser().resolve())
     tree = str(Path(o.tree).expanduser().resolve()) if o.tree else None
     src = sim_info if sim_info is not None else preset
-    return ControllerConfig.from_sim(src, compensate=o.compensate, tree=tree, policy=policy)
+    return ControllerConfig.from_sim(
+        src, compensate=o.compensate, tree=tree, policy=policy, lookahead=o.lookahead
+    )
 
 
 def warm_up(config: ControllerConfig, preset: Any, episodes: int = 4) -> float:

@@ -1,4 +1,5 @@
-"""A learned intercept policy: a Q-function map played greedily, each action held 0.24 s."""
+"""A learned intercept policy: a Q-function map played greedily, or planning ``lookahead``
+actions ahead on the model (:mod:`tribots.core.planner`), each action held 0.24 s."""
 
 from typing import TYPE_CHECKING
 
@@ -17,6 +18,7 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
+from tribots.core.planner import Planner, check_lookahead
 from tribots.core.state import BUX, BUY
 
 if TYPE_CHECKING:
@@ -29,25 +31,39 @@ class LearnedPolicy:
 
     Decides every ``ACTION_CYCLES`` control cycles, as in training, and repeats the world-frame
     acceleration in between. With ``compensate`` it decides on the state predicted, through the
-    commands it has issued, to the time its command takes effect (the preset's delays).
+    commands it has issued, to the time its command takes effect (the preset's delays). With
+    ``lookahead`` K > 0 it plans K actions ahead on the model from that state, the map at the
+    leaves; K = 0 is greedy.
     """
 
     def __init__(
-        self, qmap: FunctionMap, mirror: bool, name: str = "learned", compensate: bool = False
+        self,
+        qmap: FunctionMap,
+        mirror: bool,
+        name: str = "learned",
+        compensate: bool = False,
+        lookahead: int = 0,
     ) -> None:
         self.qmap = qmap
         self.mirror = bool(mirror)
         self.compensate = bool(compensate)
-        self.name = name
+        self.lookahead = check_lookahead(lookahead)
+        self.name = name if self.lookahead == 0 else f"{name} lookahead {self.lookahead}"
+        self._planner: Planner | None = None
         self._out = np.zeros((0, 2))
         self._v_max = 0.0
         self._in_flight = CommandsInFlight(0, 0, 0)
         self._pred = np.zeros((0, 0))
 
     @classmethod
-    def from_file(cls, pf: "PolicyFile", name: str | None = None) -> "LearnedPolicy":
-        """The policy a policy file holds, played as it was trained."""
-        return cls(pf.qmap, pf.mirror, name or pf.meta.get("name", "learned"), pf.compensate)
+    def from_file(
+        cls, pf: "PolicyFile", name: str | None = None, lookahead: int = 0
+    ) -> "LearnedPolicy":
+        """The policy a policy file holds, played as it was trained (``lookahead`` 0) or
+        planning on it."""
+        return cls(
+            pf.qmap, pf.mirror, name or pf.meta.get("name", "learned"), pf.compensate, lookahead
+        )
 
     def reset(self, preset: "Preset", n: int) -> None:
         self._out = np.zeros((n, 2))
@@ -57,6 +73,8 @@ class LearnedPolicy:
         else:
             delays = (0, 0)
         self._in_flight = CommandsInFlight(n, *delays)
+        if self.lookahead:
+            self._planner = Planner(self.qmap, self.mirror, preset.v_max, self.lookahead)
 
     def act(self, obs: np.ndarray, active: np.ndarray, cycle: int) -> np.ndarray:
         in_flight = self._in_flight
@@ -68,17 +86,20 @@ class LearnedPolicy:
                     self._pred = np.empty_like(obs)
                 in_flight.predict(obs, active, self._v_max, self._pred)
                 state = self._pred
-            greedy_actions(
-                m.kind,
-                m.knots,
-                m.counts,
-                m.strides,
-                m.W,
-                int(self.mirror),
-                state,
-                active,
-                self._out,
-            )
+            if self._planner is not None:
+                self._planner.plan_batch(state, active, self._out)
+            else:
+                greedy_actions(
+                    m.kind,
+                    m.knots,
+                    m.counts,
+                    m.strides,
+                    m.W,
+                    int(self.mirror),
+                    state,
+                    active,
+                    self._out,
+                )
         in_flight.issued(self._out)
         return self._out
 

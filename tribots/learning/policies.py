@@ -12,12 +12,16 @@ class PolicyNotFound(ValueError):
     """The argument names neither a registered policy nor a readable policy file."""
 
 
-def load_policy(spec: str) -> tuple[Policy, str | None]:
+def load_policy(spec: str, lookahead: int = 0) -> tuple[Policy, str | None]:
     """Return the policy ``spec`` names and the preset it was trained on (None for baselines).
 
-    A registered name (``naive``, ``catch``) wins over a file of the same name.
+    A registered name (``naive``, ``catch``) wins over a file of the same name. A policy file
+    plans ``lookahead`` actions ahead (0: greedy); a baseline does not plan, so asking it to
+    is a ``ValueError``.
     """
     if spec in policy_names():
+        if lookahead:
+            raise ValueError(f"--lookahead is for learned policies; {spec!r} does not plan")
         return make_policy(spec), None
     path = Path(spec)
     if not path.exists():
@@ -25,7 +29,7 @@ def load_policy(spec: str) -> tuple[Policy, str | None]:
             f"{spec!r} is neither a known policy ({', '.join(policy_names())}) nor a file"
         )
     pf = load_policy_file(path)
-    return LearnedPolicy.from_file(pf, name=path.name), pf.preset
+    return LearnedPolicy.from_file(pf, name=path.name, lookahead=lookahead), pf.preset
 
 
 __all__ = ["PolicyFileError", "PolicyNotFound", "load_policy"]

@@ -27,6 +27,7 @@ from typing import Any
 from behaviours.base import Behaviour, drive_acceleration
 from behaviours.ticker import FORCED_STOP, TreeTicker
 from tribots.core.constants import CYCLE_DT
+from tribots.core.planner import check_lookahead
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 
 __all__ = [
@@ -70,6 +71,10 @@ class ControllerConfig:
     policy: str | None = None
     """Play this alone instead of a tree: ``learned`` (the shipped policy), ``catch``, or a
     policy file."""
+    lookahead: int | None = None
+    """Actions the learned intercept plans ahead on the model (0: greedy). None: a learned
+    policy alone is greedy and a tree keeps its own setting; given, it is the tree's default
+    (a behaviour's own table wins)."""
 
     def __post_init__(self) -> None:
         for n in ("command_delay_cycles", "observation_delay_cycles"):
@@ -78,6 +83,10 @@ class ControllerConfig:
                 raise ValueError(f"{n} must be an integer between 0 and 50, got {v!r}")
         if not (math.isfinite(self.v_max) and self.v_max > 0):
             raise ValueError(f"v_max must be positive, got {self.v_max}")
+        if self.lookahead is not None:
+            check_lookahead(self.lookahead)
+            if self.lookahead and self.policy == "catch":
+                raise ValueError("lookahead is for learned policies; catch does not plan")
 
     @classmethod
     def from_sim(cls, sim: Any, **kw: Any) -> "ControllerConfig":
@@ -101,6 +110,8 @@ class ControllerConfig:
             what = f"{self.policy} alone"
         else:
             what = f"learned alone ({self.policy})"
+        if self.lookahead and self.policy != "catch":
+            what += f", lookahead {self.lookahead}"
         d = (self.command_delay_cycles + self.observation_delay_cycles) * CYCLE_DT
         comp = (
             f"predicted {d * 1e3:.0f} ms ahead"
@@ -133,14 +144,18 @@ class ControllerConfig:
         if self.policy is None:
             from behaviours.config import load_config
 
-            return load_config(self.tree).build(preset_defaults(d))
+            defaults = preset_defaults(d)
+            if self.lookahead is not None:
+                defaults["lookahead"] = self.lookahead
+            return load_config(self.tree).build(defaults)
         if self.policy == "catch":
             return catch_alone(d)
+        k = self.lookahead or 0
         if self.policy == "learned":
             from behaviours.learned import DEFAULT_POLICY
 
-            return learned_alone(DEFAULT_POLICY)
-        return learned_alone(Path(self.policy))
+            return learned_alone(DEFAULT_POLICY, lookahead=k, v_max=self.v_max)
+        return learned_alone(Path(self.policy), lookahead=k, v_max=self.v_max)
 
 
 class Controller:
