@@ -147,6 +147,11 @@ def test_bench_tree_reports_percentiles():
     assert r["policy"] == "shipped" or r["policy"].startswith("stand-in")
     assert sum(r["in_control"].values()) == pytest.approx(1.0, abs=1e-3)
     assert np.isfinite(r["tick_us_mean"])
+    assert r["decisions"] > 5 and r["decision_depth"] == 3
+    assert r["decision_target_us_p99"] == 2000.0
+    for k in (0, 3):
+        p50, p99 = r[f"decision_us_p50_depth{k}"], r[f"decision_us_p99_depth{k}"]
+        assert 0 < p50 <= p99 <= r[f"decision_us_max_depth{k}"]
 
 
 def test_truth_source_predicts_to_command_time():
