@@ -274,11 +274,13 @@ def test_the_behaviour_decides_as_the_planner(policy_file):
         LearnedIntercept(policy=policy_file, lookahead=MAX_LOOKAHEAD + 1)
 
 
-def tree(policy_file, k) -> str:
+def tree(policy_file, k: int | None) -> str:
+    """A tree of the learned intercept (its table setting ``lookahead = k`` unless None)."""
+    own = "" if k is None else f"lookahead = {k}\n"
     return (
         "[tree]\noptions = ['l', 's']\n"
         f"[behaviours.l]\ntype = 'learned_intercept'\npolicy = '{policy_file.as_posix()}'\n"
-        f"lookahead = {k}\n[behaviours.s]\ntype = 'stop'\n"
+        f"{own}[behaviours.s]\ntype = 'stop'\n"
     )
 
 
@@ -330,3 +332,22 @@ def test_scenario_accepts_the_lookahead_range(capsys, policy_file):
 def test_baselines_do_not_plan(capsys):
     rc, out, err = run_cli(capsys, "eval", "--policy", "catch", "--lookahead", "1")
     assert rc == 2 and "learned" in err
+
+
+def test_the_controller_builds_a_planning_learned_intercept(policy_file, tmp_path):
+    from tribots.runtime.controller import ControllerConfig
+
+    c = ControllerConfig(v_max=2.0, policy=str(policy_file), lookahead=2)
+    learned = next(b for b in c.build_tree().walk() if isinstance(b, LearnedIntercept))
+    assert (learned.lookahead, learned.v_max) == (2, 2.0)
+    assert "lookahead 2" in c.describe()
+    f = tmp_path / "t.toml"
+    # the runner's lookahead is the tree's default; the behaviour's own table wins over it
+    for own, k, want in ((None, None, 0), (None, 3, 3), (1, None, 1), (1, 3, 1)):
+        f.write_text(tree(policy_file, own))
+        c = ControllerConfig(tree=str(f), lookahead=k)
+        learned = next(b for b in c.build_tree().walk() if isinstance(b, LearnedIntercept))
+        assert learned.lookahead == want
+    for bad in ({"lookahead": 5}, {"lookahead": -1}, {"policy": "catch", "lookahead": 1}):
+        with pytest.raises(ValueError, match="lookahead"):
+            ControllerConfig(**bad)
