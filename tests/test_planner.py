@@ -26,7 +26,13 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
-from tribots.core.planner import HOLD_STEPS, MAX_LOOKAHEAD, Planner, working_area_of
+from tribots.core.planner import (
+    HOLD_STEPS,
+    MAX_LOOKAHEAD,
+    Planner,
+    rollout_action,
+    working_area_of,
+)
 from tribots.core.policyfile import PolicyFile, save_policy
 from tribots.core.state import (
     BSPEED,
@@ -130,6 +136,27 @@ def ref_plan(m: FunctionMap, mirror: bool, s: np.ndarray, depth: int) -> tuple[i
 
 
 # -- the planner -----------------------------------------------------------------------------
+
+
+def test_a_rollout_is_the_simulators_steps_bit_for_bit():
+    """The planner's rollout and ``sim.physics.physics_step`` (24 steps, the clipped action):
+    the same rows to the last bit and the same outcome, touches included."""
+    obs = np.concatenate([rows(50), contact_state()[None, :]])
+    outcomes = set()
+    for s in obs:
+        for a in range(8):
+            ax, ay = action_acceleration(a, s[BUX], s[BUY])
+            mine, sims = s.copy(), s.copy()
+            o = rollout_action(mine, ax, ay, V_MAX, HOLD_STEPS)
+            cx, cy = clip_acceleration(ax, ay)
+            want = RUNNING
+            for _ in range(HOLD_STEPS):
+                if (want := physics_step(sims, cx, cy, V_MAX)) != RUNNING:
+                    break
+            assert o == want
+            np.testing.assert_array_equal(mine, sims)
+            outcomes.add(o)
+    assert outcomes == {RUNNING, INTERCEPT, CONTACT}
 
 
 @pytest.mark.parametrize("mirror", [True, False])

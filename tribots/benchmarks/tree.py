@@ -10,7 +10,8 @@ cost of a tick does not depend on the weights) and the result says so.
 A decision (a ``LearnedIntercept.command`` that decides, every 0.24 s while it is in control)
 is timed on the states (a rolling ball) the planning policy decides on in ``lattice`` test
 episodes, greedy (depth 0: the
-floor) and at ``depth`` alternately on each state, so that both see the same machine.
+floor) and at ``depth`` alternately on each state, so that both see the same machine; in wall
+time, and in the thread's CPU time, which a busy machine's preemptions do not inflate.
 """
 
 import platform
@@ -66,20 +67,25 @@ def bench_decision(policy_path, depth: int = 3, cases: int = 200, seed: int = DE
         LearnedIntercept(policy=policy_path, gated=False, lookahead=k, v_max=v_max)
         for k in (0, depth)
     ]
-    ns = np.zeros((2, len(worlds)))
-    clock = time.perf_counter_ns
+    wall = np.zeros((2, len(worlds)))
+    cpu = np.zeros((2, len(worlds)))
+    clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     for i, w in enumerate(worlds):
         for j, b in enumerate(deciders):
+            c0 = cpu_clock()
             t0 = clock()
             b.gain_control(w)  # the next command decides
             b.command(w)
-            ns[j, i] = clock() - t0
-    us = ns / 1e3
+            wall[j, i] = clock() - t0
+            cpu[j, i] = cpu_clock() - c0
     out = {}
     for j, k in enumerate((0, depth)):
-        out[f"decision_us_p50_depth{k}"] = float(np.percentile(us[j], 50))
-        out[f"decision_us_p99_depth{k}"] = float(np.percentile(us[j], 99))
-        out[f"decision_us_max_depth{k}"] = float(us[j].max())
+        us = wall[j] / 1e3
+        out[f"decision_us_p50_depth{k}"] = float(np.percentile(us, 50))
+        out[f"decision_us_p99_depth{k}"] = float(np.percentile(us, 99))
+        out[f"decision_us_max_depth{k}"] = float(us.max())
+        # the thread's CPU time leaves out the time the machine ran something else
+        out[f"decision_cpu_us_p99_depth{k}"] = float(np.percentile(cpu[j] / 1e3, 99))
     out["decision_target_us_p99"] = 2000.0
     out["decisions"] = len(worlds)
     out["decision_depth"] = depth
