@@ -86,9 +86,18 @@ def test_help(capsys, command):
 
 
 def test_missing_subcommand_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as info:
-        main([])
-    assert info.value.code == 2
+    rc, out, err = call(capsys)
+    assert rc == 2 and out == ""
+    assert err.strip().splitlines() == [
+        "tribots: error: the following arguments are required: COMMAND"
+    ]
+
+
+def test_an_argument_argparse_cannot_parse_is_one_line(capsys):
+    rc, out, err = call(capsys, "eval", "--policy", "naive", "--cases", "abc")
+    assert_usage_error(rc, out, err, "--cases", "'abc'")
+    rc, out, err = call(capsys, "eval")
+    assert_usage_error(rc, out, err, "--policy")
 
 
 # ---------------------------------------------------------------- eval

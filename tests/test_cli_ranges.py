@@ -42,8 +42,48 @@ def test_an_integer_option_refuses_a_fraction() -> None:
     ],
 )
 def test_the_command_line_refuses_out_of_range_values_before_starting(argv, capsys) -> None:
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
     assert "must be from" in err and "serving on" not in err
+
+
+@pytest.mark.parametrize(
+    "argv,what",
+    [
+        (["eval", "--policy", "naive", "--cases", "100000000000000"], "--cases"),
+        (["eval", "--policy", "naive", "--cases", "0"], "--cases"),
+        (["eval", "--policy", "naive", "--cases", "1000001"], "--cases"),
+        (["eval", "--policy", "naive", "--seed", "-1"], "--seed"),
+        (["scenario", "--cases", "100001"], "--cases"),
+        (["run", "--lockstep", "--episodes", "10000000000000"], "--episodes"),
+        (["run", "--lockstep", "--episodes", "50001"], "--episodes"),
+        (["run", "--seconds", "nan"], "--seconds"),
+        (["drive", "tcp://127.0.0.1:5999", "--cycles", "0"], "--cycles"),
+        (["replay", "x.log", "--tol", "-1"], "--tol"),
+        (["conformance", "tcp://127.0.0.1:5999", "--timeout", "0"], "--timeout"),
+    ],
+)
+def test_each_command_refuses_its_out_of_range_numbers_at_once(argv, what, capsys) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"argument {what}" in err[0] and err[0].startswith("tribots ")
+
+
+def test_the_largest_allowed_counts_are_taken_by_the_parser() -> None:
+    """The limits themselves: eval's 10^6 cases and run's 50,000 episodes (the protocol's
+    largest test set) parse; one more does not (above)."""
+    from drivers.protocol import CASE_COUNT_MAX
+    from tribots.cli import build_parser
+    from tribots.cli.common import EVAL_CASES_MAX
+
+    p = build_parser()
+    assert p.parse_args(["eval", "--policy", "naive", "--cases", str(EVAL_CASES_MAX)]).cases == (
+        EVAL_CASES_MAX
+    )
+    assert p.parse_args(["run", "--episodes", str(CASE_COUNT_MAX)]).episodes == CASE_COUNT_MAX
+
+
+def test_recording_into_a_missing_folder_is_refused_before_any_work(tmp_path, capsys) -> None:
+    assert main(["run", "--lockstep", "--record", str(tmp_path / "no" / "such" / "run.log")]) == 2
+    assert "no such folder" in capsys.readouterr().err

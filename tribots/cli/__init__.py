@@ -13,6 +13,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from tribots.cli.common import UsageError
 
@@ -37,10 +38,23 @@ COMMANDS = (
 """The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
 
 
+class _ParseError(Exception):
+    """A command line argparse cannot parse; reported like a :class:`UsageError`."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a bad argument reported as one line (``tribots CMD: error: ...``, exit
+    2) like every other usage error, instead of the usage text and an exit from deep inside;
+    subcommand parsers are of this class too (argparse makes them of the parent's)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise _ParseError(f"{self.prog}: error: {message}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from tribots import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="tribots",
         description="Tribots: behaviour-based controller for a holonomic RoboCup robot, "
         "with a ball intercept learned by Q-learning in simulation.",
@@ -53,7 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except _ParseError as e:
+        print(e, file=sys.stderr)
+        return 2
     try:
         return args.fn(args)
     except UsageError as e:

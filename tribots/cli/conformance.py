@@ -3,7 +3,7 @@
 import argparse
 import sys
 
-from tribots.cli.common import UsageError, add_command, emit
+from tribots.cli.common import UsageError, add_command, bounded, emit
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -11,7 +11,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("endpoint", metavar="ENDPOINT", help="the peer, e.g. tcp://127.0.0.1:5555")
     p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the controller keys in DIR")
     p.add_argument(
-        "--timeout", type=float, default=2.0, help="longest wait for one answer (default 2 s)"
+        "--timeout",
+        type=bounded(float, 0.01, 60.0),
+        default=2.0,
+        help="longest wait for one answer (default 2 s)",
     )
 
 
@@ -21,8 +24,6 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.endpoint.startswith(("tcp://", "ipc://", "inproc://")):
         raise UsageError(f"endpoint {args.endpoint!r} must be tcp://HOST:PORT or ipc://PATH")
-    if args.timeout <= 0:
-        raise UsageError(f"--timeout must be positive, got {args.timeout}")
     keys = None
     if args.curve:
         try:

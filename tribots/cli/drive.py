@@ -9,7 +9,7 @@ import argparse
 import logging
 import sys
 
-from tribots.cli.common import UsageError, add_command, emit
+from tribots.cli.common import UsageError, add_command, bounded, emit
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,8 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="factory of the controller step, called with no arguments "
         "(default: drivers.steps:DriveAtBall)",
     )
-    p.add_argument("--seconds", type=float, default=10.0, help="run this long (default 10)")
-    p.add_argument("--cycles", type=int, help="stop after this many commands")
+    p.add_argument(
+        "--seconds", type=bounded(float, 0.001, 1e7), default=10.0, help="run this long (10)"
+    )
+    p.add_argument("--cycles", type=bounded(int, 1, 10**9), help="stop after this many commands")
     p.add_argument("--record", metavar="LOG", help="record frames and commands to LOG")
     p.add_argument("--curve", metavar="DIR", help="CurveZMQ with the controller keys in DIR")
     p.add_argument("--reset-on-end", action="store_true", help="reset a simulator's episodes")
@@ -40,8 +42,6 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.endpoint.startswith(("tcp://", "ipc://", "inproc://")):
         raise UsageError(f"endpoint {args.endpoint!r} must be tcp://HOST:PORT or ipc://PATH")
-    if args.seconds <= 0:
-        raise UsageError(f"--seconds must be positive, got {args.seconds}")
     try:
         step = load_factory(args.controller, "controller")()
         keys = load_client_keys(args.curve) if args.curve else None

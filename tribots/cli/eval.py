@@ -4,8 +4,11 @@ import argparse
 import sys
 
 from tribots.cli.common import (
+    EVAL_CASES_MAX,
+    SEED_MAX,
     UsageError,
     add_command,
+    bounded,
     emit,
     preset_arg,
     preset_names,
@@ -22,10 +25,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--preset", help=f"one of {preset_names()} (default: the policy's, else lattice)"
     )
-    p.add_argument("--cases", type=int, default=50_000, help="test cases (default: 50000)")
+    p.add_argument(
+        "--cases",
+        type=bounded(int, 1, EVAL_CASES_MAX),
+        default=50_000,
+        help=f"test cases (default: 50000; at most {EVAL_CASES_MAX:,})",
+    )
     p.add_argument(
         "--seed",
-        type=int,
+        type=bounded(int, 0, SEED_MAX),
         default=DEFAULT_TEST_SEED,
         help=f"seed of the test set (default: {DEFAULT_TEST_SEED}, the standard test set)",
     )
@@ -47,8 +55,6 @@ def run(args: argparse.Namespace) -> int:
             f"note: {args.policy} was trained on preset {trained_on}, scoring it on {preset.name}",
             file=sys.stderr,
         )
-    if args.cases <= 0:
-        raise UsageError(f"--cases must be positive, got {args.cases}")
     s = score_policy(policy, preset, args.cases, args.seed)
     lo, hi = s.intercept_ci95
     clo, chi = s.contact_ci95

@@ -2,7 +2,7 @@
 
 import argparse
 
-from tribots.cli.common import UsageError, add_command, emit
+from tribots.cli.common import UsageError, add_command, bounded, emit
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,10 +20,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(default: the one named in the log's header, with the arguments recorded there)",
     )
     p.add_argument(
-        "--tol", type=float, default=0.0, help="largest difference that counts as equal (0)"
+        "--tol",
+        type=bounded(float, 0.0, 1e3),
+        default=0.0,
+        help="largest difference that counts as equal (0)",
     )
     p.add_argument(
-        "--show", type=int, default=20, help="differences listed in the summary (default 20)"
+        "--show",
+        type=bounded(int, 0, 10**6),
+        default=20,
+        help="differences listed in the summary (default 20)",
     )
 
 
@@ -32,8 +38,6 @@ def run(args: argparse.Namespace) -> int:
     from drivers.record import LogError, read_log
     from drivers.replay import replay
 
-    if args.tol < 0:
-        raise UsageError(f"--tol must be >= 0, got {args.tol}")
     try:
         header = read_log(args.log).header
     except (OSError, LogError) as e:

@@ -7,7 +7,16 @@ import math
 import sys
 from pathlib import Path
 
-from tribots.cli.common import UsageError, add_command, emit, preset_arg, preset_names
+from drivers.protocol import CASE_COUNT_MAX
+from tribots.cli.common import (
+    SEED_MAX,
+    UsageError,
+    add_command,
+    bounded,
+    emit,
+    preset_arg,
+    preset_names,
+)
 from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct
 
@@ -49,12 +58,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "protocol, 30 balls from a ramp (§4.3; preset delay, noisy sensors, the learned "
         "policy alone, compared with the same policy on the true state)",
     )
-    g.add_argument("--episodes", type=int, metavar="N", help="episodes (default: 20; lab: 30)")
+    g.add_argument(
+        "--episodes",
+        type=bounded(int, 1, CASE_COUNT_MAX),
+        metavar="N",
+        help=f"episodes (default: 20; lab: 30; at most {CASE_COUNT_MAX:,}, the standard set)",
+    )
     g.add_argument(
         "--preset", metavar="P", help=f"one of {preset_names()} (default: lattice; lab: delay)"
     )
     g.add_argument(
-        "--seed", type=int, metavar="S", help="seed of cases and sensor noise (default: 2006)"
+        "--seed",
+        type=bounded(int, 0, SEED_MAX),
+        metavar="S",
+        help="seed of cases and sensor noise (default: 2006)",
     )
     n = g.add_mutually_exclusive_group()
     n.add_argument(
@@ -88,7 +105,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--no-truth", dest="truth", action="store_const", const=False, help="do not")
     g.add_argument(
         "--seconds",
-        type=float,
+        type=bounded(float, 0.001, 1e7),
         metavar="S",
         help="against a robot (no episodes): stop after this long",
     )
@@ -107,8 +124,6 @@ def run(args: argparse.Namespace) -> int:
     from tribots.evaluation.run_job import RunOptions, run_job
     from tribots.runtime.loop import LinkError
 
-    if args.episodes is not None and args.episodes <= 0:
-        raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.preset:
         preset_arg(args.preset)
     if args.backend != "sim":
@@ -120,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
                              "endpoint runs in its own mode")  # fmt: skip
     if args.record and Path(args.record).exists() and Path(args.record).stat().st_size:
         raise UsageError(f"{args.record} exists; remove it or record to another file")
+    if args.record and not Path(args.record).expanduser().absolute().parent.is_dir():
+        raise UsageError(f"--record {args.record}: no such folder to write the log into")
     if args.policy not in (None, "tree", "learned", "catch") and not Path(args.policy).is_file():
         raise UsageError(f"--policy: no such policy file {args.policy!r} (or tree, learned, "
                          "catch)")  # fmt: skip

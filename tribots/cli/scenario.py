@@ -9,8 +9,11 @@ takes a tree file rather than a policy, and reports which behaviours were in con
 import argparse
 
 from tribots.cli.common import (
+    SCENARIO_CASES_MAX,
+    SEED_MAX,
     UsageError,
     add_command,
+    bounded,
     emit,
     preset_arg,
     preset_names,
@@ -36,10 +39,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--preset", default="lattice", help=f"one of {preset_names()} (default: lattice)"
     )
-    p.add_argument("--cases", type=int, default=1000, help="test cases (default: 1000)")
+    p.add_argument(
+        "--cases",
+        type=bounded(int, 1, SCENARIO_CASES_MAX),
+        default=1000,
+        help=f"test cases (default: 1000; at most {SCENARIO_CASES_MAX:,})",
+    )
     p.add_argument(
         "--seed",
-        type=int,
+        type=bounded(int, 0, SEED_MAX),
         default=DEFAULT_TEST_SEED,
         help=f"test-set seed (default: {DEFAULT_TEST_SEED})",
     )
@@ -75,8 +83,6 @@ def run(args: argparse.Namespace) -> int:
 
     preset = preset_arg(args.preset)
     lookahead = lookahead_arg(args)
-    if args.cases <= 0:
-        raise UsageError(f"--cases must be positive, got {args.cases}")
     compare = [] if args.compare == "none" else [c for c in args.compare.split(",") if c]
     bad = [c for c in compare if c not in ALONE]
     if bad:
