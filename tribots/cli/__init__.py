@@ -33,6 +33,7 @@ COMMANDS = (
     "tree",
     "behaviours",
     "scenario",
+    "sweep",
 )
 """The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
 

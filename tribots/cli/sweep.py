@@ -1,0 +1,102 @@
+"""``tribots sweep``: train a grid of (experiment × seed × parameters), resumable, locally or
+on Ray, and report each figure over the training seeds."""
+
+import argparse
+import os
+
+from tribots.cli.common import UsageError, add_command, emit, progress_line
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from tribots.learning.sweep import known_parameters
+
+    known = ", ".join(sorted(known_parameters()))
+    p = add_command(
+        sub,
+        "sweep",
+        "train a grid of experiments x seeds x parameters and report figures over seeds",
+        run,
+    )
+    p.epilog = (
+        f"parameters for --set: {known}. Each run trains one map with one seed, scores its "
+        "final greedy policy on the preset's standard test set (seed 2006) and is kept under "
+        "OUT/runs/; a run already there is not redone. Results: OUT/runs.csv (one row per "
+        "run) and OUT/summary.json (per group: mean, sd, min, max and a 95% Student "
+        "t-interval over the seeds)."
+    )
+    p.add_argument(
+        "--experiments",
+        default="lattice",
+        help="comma-separated keys of `tribots experiment paper` (default: lattice)",
+    )
+    p.add_argument(
+        "--seeds", default="1-5", help="training seeds: 1-5, 1,3,7 or 1-3,9 (default: 1-5)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=V[,V...]",
+        help="a parameter's values, swept in every combination (repeatable)",
+    )
+    p.add_argument("--out", required=True, help="folder of the sweep (made if missing)")
+    p.add_argument(
+        "--cases", type=int, default=50_000, help="test cases per final score (default: 50000)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes; with --ray local, its CPUs "
+        f"(default: the cores, {os.cpu_count()})",
+    )
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run as Ray tasks: ray.init(address=ADDRESS); `local` starts a local instance, "
+        "`auto` joins the running cluster (needs tribots[cluster])",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tribots.learning.sweep import (
+        SweepError,
+        expand,
+        parse_experiments,
+        parse_seeds,
+        parse_sets,
+        run_sweep,
+        table,
+    )
+    from tribots.learning.sweep.ray_backend import INSTALL_HINT, ray_available
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.cases <= 0:
+        raise UsageError(f"--cases must be positive, got {args.cases}")
+    if args.ray is not None and not ray_available():
+        raise UsageError(INSTALL_HINT)
+    try:
+        sets = parse_sets(args.set)
+        runs = expand(
+            parse_experiments(args.experiments), parse_seeds(args.seeds), sets, args.cases
+        )
+        summary = run_sweep(
+            runs,
+            args.out,
+            varied=list(sets),
+            workers=args.workers,
+            ray=args.ray,
+            progress=None if args.quiet else progress_line,
+        )
+    except SweepError as e:
+        raise UsageError(str(e)) from None
+    except FileExistsError as e:
+        raise UsageError(f"--out: {e}") from None
+    if not args.quiet and not args.json:
+        import sys
+
+        if sys.stderr.isatty():
+            sys.stderr.write("\n")
+    emit(args, summary, table(summary))
+    return 0

@@ -1,0 +1,50 @@
+"""Runs of a sweep as Ray tasks: on a cluster (``--ray ADDRESS``) or a local instance
+(``--ray local``). Ray is an optional extra: ``pip install 'tribots[cluster]'``.
+
+Each task executes one run and returns its record and policy bytes to the driver, which
+stores them: the workers need tribots installed, not the driver's folder.
+"""
+
+import importlib.util
+import logging
+from collections.abc import Iterator
+
+from tribots.learning.sweep.grid import Run, SweepError
+from tribots.learning.sweep.run import RunOutput, execute
+
+INSTALL_HINT = "--ray needs Ray: install tribots[cluster] (pip install -e '.[cluster]')"
+
+
+def ray_available() -> bool:
+    return importlib.util.find_spec("ray") is not None
+
+
+def ray_outputs(runs: list[Run], address: str, workers: int) -> Iterator[RunOutput]:
+    """Execute ``runs`` as Ray tasks (one CPU each) and yield each output as it finishes.
+
+    ``address`` is passed to ``ray.init``: ``local`` starts a new local instance with
+    ``workers`` CPUs, ``auto`` or ``HOST:PORT`` joins a running cluster. A Ray already
+    initialised in this process is used as it is and left running.
+    """
+    if not ray_available():
+        raise SweepError(INSTALL_HINT)
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        options: dict = {"include_dashboard": False, "logging_level": logging.WARNING}
+        if address == "local":
+            options["num_cpus"] = workers
+        try:
+            ray.init(address=address, **options)
+        except (ConnectionError, ValueError) as e:
+            raise SweepError(f"--ray {address}: {e}") from None
+    try:
+        task = ray.remote(num_cpus=1)(execute)
+        pending = [task.remote(run) for run in runs]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(ready[0])
+    finally:
+        if started:
+            ray.shutdown()

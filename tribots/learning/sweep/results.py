@@ -1,0 +1,127 @@
+"""A sweep's results: one CSV row per run, one JSON summary per (experiment × parameters)
+group with each figure across its seeds, and the readable table of the same."""
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from tribots.core.report import finite, pct
+from tribots.learning.sweep.grid import Run
+from tribots.learning.sweep.run import FIGURES
+from tribots.learning.sweep.stats import INTERVAL, describe
+
+CSV_NAME = "runs.csv"
+JSON_NAME = "summary.json"
+_RUN_COLUMNS = ("bumps", "timeouts", "transitions_per_s", "run_seconds", "policy_file")
+
+
+def summarise(runs: list[Run], records: list[dict], varied: list[str]) -> list[dict]:
+    """Per group (in the order of the grid): its parameters, its seeds and each figure's
+    statistics across them."""
+    groups: dict[str, dict] = {}
+    for run, record in zip(runs, records, strict=True):
+        g = groups.setdefault(
+            run.group,
+            {
+                "experiment": run.experiment,
+                "group": run.group,
+                "set": {k: run.param_dict[k] for k in varied},
+                "params": run.param_dict,
+                "cases": run.cases,
+                "test_seed": run.test_seed,
+                "seeds": [],
+                "_records": [],
+            },
+        )
+        g["seeds"].append(run.seed)
+        g["_records"].append(record)
+    out = []
+    for g in groups.values():
+        recs = g.pop("_records")
+        g["figures"] = {f: describe(r.get(f) for r in recs) for f in FIGURES}
+        out.append(g)
+    return out
+
+
+def csv_text(runs: list[Run], records: list[dict]) -> str:
+    """One row per run: its group, parameters, seed and figures."""
+    names = sorted({k for run in runs for k in run.param_dict})
+    header = ["experiment", "group", "seed", *names, "cases", "test_seed", *FIGURES, *_RUN_COLUMNS]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for run, r in zip(runs, records, strict=True):
+        p = run.param_dict
+        score = r.get("score", {})
+        row = [run.experiment, run.group, run.seed, *(_cell(p.get(n)) for n in names)]
+        row += [run.cases, run.test_seed, *(_cell(r.get(f)) for f in FIGURES)]
+        row += [_cell(score.get("bumps")), _cell(score.get("timeouts"))]
+        row += [_cell(r.get(k)) for k in _RUN_COLUMNS[2:]]
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def _cell(v: object) -> object:
+    if v is None:
+        return ""
+    if isinstance(v, list):
+        return "x".join(str(x) for x in v)
+    if isinstance(v, bool):
+        return str(v).lower()
+    return v
+
+
+def write_results(out: Path, summary: dict, runs: list[Run], records: list[dict]) -> None:
+    from tribots.learning.sweep.store import write_atomic
+
+    write_atomic(out / CSV_NAME, csv_text(runs, records).encode())
+    write_atomic(out / JSON_NAME, json.dumps(finite(summary), indent=2).encode())
+
+
+def table(summary: dict) -> str:
+    """The groups as a readable table: mean ± sd [95% interval] of each figure."""
+    lines = [
+        f"sweep into {summary['out']}: {summary['runs']} runs ({summary['ran']} ran, "
+        f"{summary['skipped']} already done and skipped) on {summary['backend']} in "
+        f"{summary['seconds']:.0f} s",
+        f"figures: mean ± sd [{INTERVAL.split(':')[0]}] over the seeds of each group",
+        "",
+    ]
+    for g in summary["groups"]:
+        label = ", ".join(f"{k}={_cell(v)}" for k, v in g["set"].items()) or "(its defaults)"
+        seeds = ",".join(str(s) for s in g["seeds"])
+        lines.append(
+            f"{g['experiment']}  {label}  —  {len(g['seeds'])} seeds ({seeds}), "
+            f"{g['cases']:,} cases (seed {g['test_seed']})"
+        )
+        f = g["figures"]
+        lines.append(f"  intercept    {_spread(f['intercept'], _pct)}")
+        lines.append(f"  contact      {_spread(f['contact'], _pct)}")
+        lines.append(f"  mean time    {_spread(f['mean_time'], _sec3)}")
+        lines.append(f"  training     {_spread(f['train_seconds'], _sec1)}")
+    lines += ["", f"wrote {summary['csv']} and {summary['json']}"]
+    return "\n".join(lines)
+
+
+def _pct(x: float) -> str:
+    return pct(x)
+
+
+def _sec3(x: float) -> str:
+    return f"{x:.3f} s"
+
+
+def _sec1(x: float) -> str:
+    return f"{x:.1f} s"
+
+
+def _spread(s: dict, fmt) -> str:
+    if s["n"] == 0:
+        return "n/a"
+    text = fmt(s["mean"])
+    if s["std"] is None:
+        return f"{text} (one seed: no spread)"
+    lo, hi = s["ci95"]
+    unit = fmt(s["std"])
+    return f"{text} ± {unit} [{fmt(lo)}, {fmt(hi)}]  min {fmt(s['min'])}, max {fmt(s['max'])}"
