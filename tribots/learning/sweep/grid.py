@@ -172,17 +172,18 @@ def parse_sets(items: Sequence[str]) -> dict[str, list[object]]:
             raise SweepError(
                 f"parameter {name!r} is set twice; give its values once, comma-separated"
             )
+        texts = [v.strip() for v in values.split(",")]
+        if "" in texts:
+            raise SweepError(f"--set {item!r}: an empty value")
         parse = known[name][0]
         parsed: list[object] = []
-        for text in (v.strip() for v in values.split(",")):
+        for text in texts:
             try:
                 value = parse(text)
             except ValueError as e:
                 raise SweepError(f"--set {name}: {text!r}: {e}") from None
             if value not in parsed:
                 parsed.append(value)
-        if not parsed or values.strip() == "":
-            raise SweepError(f"--set {item!r}: no value")
         out[name] = parsed
     return out
 
