@@ -215,6 +215,23 @@ def test_changed_parameters_make_new_runs_beside_the_old(swept):
     assert new["groups"][0]["params"]["epsilon"] == 0.25
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_an_interrupted_sweep_run_again_finishes_only_the_rest(tmp_path, workers):
+    runs = tiny_runs("1-3")
+
+    def interrupt(line: str) -> None:
+        if "1/3 done" in line:  # the first run is kept: Ctrl-C now
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(runs, tmp_path, varied=["steps"], workers=workers, progress=interrupt)
+    assert len(list(tmp_path.rglob("seed-*.json"))) == 1
+    assert not list(tmp_path.rglob("*.tmp"))
+    again = run_sweep(runs, tmp_path, varied=["steps"], workers=workers)
+    assert (again["ran"], again["skipped"]) == (2, 1)
+    assert again["groups"][0]["seeds"] == [1, 2, 3]
+
+
 def test_a_worker_pool_gives_the_figures_of_one_process(swept, tmp_path):
     out, _ = swept
     pooled = run_sweep(tiny_runs(), tmp_path, varied=["steps"], workers=2)

@@ -6,6 +6,7 @@ redone, so a killed sweep run again finishes only the rest, and a sweep grown by
 values runs only what is new.
 """
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
@@ -77,15 +78,17 @@ def run_sweep(
     else:
         outputs = local_outputs(todo, workers)
     t_start = time.perf_counter()
-    for done, output in enumerate(outputs, 1):
-        record = store(out, output.run, output.record, output.policy)
-        elapsed = time.perf_counter() - t_start
-        left = elapsed / done * (len(todo) - done)
-        say(
-            f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment} "
-            f"seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
-            f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
-        )
+    # closing: on an interrupt the workers are stopped now, not when the generator is collected
+    with contextlib.closing(outputs):
+        for done, output in enumerate(outputs, 1):
+            record = store(out, output.run, output.record, output.policy)
+            elapsed = time.perf_counter() - t_start
+            left = elapsed / done * (len(todo) - done)
+            say(
+                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment} "
+                f"seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
+                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+            )
     records = []
     for run in runs:
         record = load_record(out, run)
