@@ -23,7 +23,14 @@ from tribots.learning.sweep.grid import (
     parse_sets,
 )
 from tribots.learning.sweep.local import local_outputs
-from tribots.learning.sweep.results import CSV_NAME, JSON_NAME, summarise, table, write_results
+from tribots.learning.sweep.results import (
+    CSV_NAME,
+    JSON_NAME,
+    _cell,
+    summarise,
+    table,
+    write_results,
+)
 from tribots.learning.sweep.run import warm_up
 from tribots.learning.sweep.stats import INTERVAL
 from tribots.learning.sweep.store import load_record, store
@@ -70,6 +77,7 @@ def run_sweep(
         f"{len(todo)} to run on {backend}"
     )
     if todo:
+        say("sweep: loading the numba kernels (compiled once after an install, then cached)")
         warm_up(todo)
     if ray:
         from tribots.learning.sweep.ray_backend import ray_outputs
@@ -84,9 +92,11 @@ def run_sweep(
             record = store(out, output.run, output.record, output.policy)
             elapsed = time.perf_counter() - t_start
             left = elapsed / done * (len(todo) - done)
+            p = output.run.param_dict
+            label = "".join(f" {k}={_cell(p[k])}" for k in varied or [])
             say(
-                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment} "
-                f"seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
+                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
+                f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
                 f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
             )
     records = []

@@ -63,6 +63,7 @@ def csv_text(runs: list[Run], records: list[dict]) -> str:
 
 
 def _cell(v: object) -> object:
+    """A value as the CSV and the labels write it: lists as 17x11x..., booleans lower-case."""
     if v is None:
         return ""
     if isinstance(v, list):
