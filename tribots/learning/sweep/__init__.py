@@ -26,9 +26,9 @@ from tribots.learning.sweep.local import local_outputs
 from tribots.learning.sweep.results import (
     CSV_NAME,
     JSON_NAME,
-    _cell,
     summarise,
     table,
+    value_text,
     write_results,
 )
 from tribots.learning.sweep.run import warm_up
@@ -93,7 +93,7 @@ def run_sweep(
             elapsed = time.perf_counter() - t_start
             left = elapsed / done * (len(todo) - done)
             p = output.run.param_dict
-            label = "".join(f" {k}={_cell(p[k])}" for k in varied or [])
+            label = "".join(f" {k}={value_text(p[k])}" for k in varied or [])
             say(
                 f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
                 f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "

@@ -54,15 +54,15 @@ def csv_text(runs: list[Run], records: list[dict]) -> str:
     for run, r in zip(runs, records, strict=True):
         p = run.param_dict
         score = r.get("score", {})
-        row = [run.experiment, run.group, run.seed, *(_cell(p.get(n)) for n in names)]
-        row += [run.cases, run.test_seed, *(_cell(r.get(f)) for f in FIGURES)]
-        row += [_cell(score.get("bumps")), _cell(score.get("timeouts"))]
-        row += [_cell(r.get(k)) for k in _RUN_COLUMNS[2:]]
+        row = [run.experiment, run.group, run.seed, *(value_text(p.get(n)) for n in names)]
+        row += [run.cases, run.test_seed, *(value_text(r.get(f)) for f in FIGURES)]
+        row += [value_text(score.get("bumps")), value_text(score.get("timeouts"))]
+        row += [value_text(r.get(k)) for k in _RUN_COLUMNS[2:]]
         w.writerow(row)
     return buf.getvalue()
 
 
-def _cell(v: object) -> object:
+def value_text(v: object) -> object:
     """A value as the CSV and the labels write it: lists as 17x11x..., booleans lower-case."""
     if v is None:
         return ""
@@ -90,7 +90,7 @@ def table(summary: dict) -> str:
         "",
     ]
     for g in summary["groups"]:
-        label = ", ".join(f"{k}={_cell(v)}" for k, v in g["set"].items()) or "(its defaults)"
+        label = ", ".join(f"{k}={value_text(v)}" for k, v in g["set"].items()) or "(its defaults)"
         seeds = ",".join(str(s) for s in g["seeds"])
         lines.append(
             f"{g['experiment']}  {label}  —  {len(g['seeds'])} seeds ({seeds}), "
