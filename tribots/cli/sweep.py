@@ -4,7 +4,7 @@ on Ray, and report each figure over the training seeds."""
 import argparse
 import os
 
-from tribots.cli.common import UsageError, add_command, emit, progress_line
+from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit, progress_line
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,11 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="folder of the sweep (made if missing)")
     p.add_argument(
-        "--cases", type=int, default=50_000, help="test cases per final score (default: 50000)"
+        "--cases",
+        type=bounded(int, 1, EVAL_CASES_MAX),
+        default=50_000,
+        help="test cases per final score (default: 50000)",
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=bounded(int, 1, 1024),
         help="local worker processes; with --ray local, its CPUs "
         f"(default: the cores, {os.cpu_count()})",
     )
@@ -70,10 +73,6 @@ def run(args: argparse.Namespace) -> int:
     )
     from tribots.learning.sweep.ray_backend import INSTALL_HINT, ray_available
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    if args.cases <= 0:
-        raise UsageError(f"--cases must be positive, got {args.cases}")
     if args.ray is not None and not ray_available():
         raise UsageError(INSTALL_HINT)
     try:
