@@ -34,6 +34,7 @@ from tribots.core.state import (
 )
 from tribots.learning.batch_policy import LearnedPolicy, greedy_actions
 from tribots.learning.qlearn import (
+    CARRY_SIZE,
     N_STATS,
     ST_CONTACTS,
     ST_EXITS,
@@ -49,6 +50,7 @@ GRID = get_preset("grid")
 LATTICE = get_preset("lattice")
 DELAY = get_preset("delay")
 PRESETS = {"grid": GRID, "lattice": LATTICE, "delay": DELAY}
+NO_POOL = np.zeros((0, 2 * STATE_SIZE + 2))
 
 
 def small_spec(preset, kind="grid", sizes=(4, 4, 3, 3, 3), mirror=True) -> MapSpec:
@@ -65,7 +67,7 @@ def run_kernel(preset, spec, chunks, seed, mode="trajectory", qmap=None, **confi
     seed_kernel_rng(seed)
     row = np.zeros(STATE_SIZE)
     obs = np.zeros(STATE_SIZE)
-    carry = np.zeros(4)
+    carry = np.zeros(CARRY_SIZE)
     stats = np.zeros(N_STATS)
     done = 0
     for n in chunks:
@@ -82,6 +84,7 @@ def run_kernel(preset, spec, chunks, seed, mode="trajectory", qmap=None, **confi
             obs,
             carry,
             stats,
+            NO_POOL,
         )
         done += n
     return qmap.W.copy(), stats.copy()
@@ -208,7 +211,7 @@ def test_transition_mode_updates_one_node_row_per_step(kind):
     row, obs, carry, stats = (
         np.zeros(STATE_SIZE),
         np.zeros(STATE_SIZE),
-        np.zeros(4),
+        np.zeros(CARRY_SIZE),
         np.zeros(N_STATS),
     )
     seen = []
@@ -228,6 +231,7 @@ def test_transition_mode_updates_one_node_row_per_step(kind):
             obs,
             carry,
             stats,
+            NO_POOL,
         )
         nz = np.argwhere(qmap.W != 0.0)
         assert len(nz) == 1, f"step {t} changed {len(nz)} entries"
@@ -248,7 +252,7 @@ def test_trajectory_mode_on_a_lattice_spreads_updates_over_a_simplex():
     row, obs, carry, stats = (
         np.zeros(STATE_SIZE),
         np.zeros(STATE_SIZE),
-        np.zeros(4),
+        np.zeros(CARRY_SIZE),
         np.zeros(N_STATS),
     )
     most = 0
@@ -267,6 +271,7 @@ def test_trajectory_mode_on_a_lattice_spreads_updates_over_a_simplex():
             obs,
             carry,
             stats,
+            NO_POOL,
         )
         most = max(most, np.count_nonzero(qmap.W))
     assert most > 1

@@ -1,4 +1,5 @@
-"""``tribots experiment paper``: re-run the paper's experiments, write plots and a table."""
+"""``tribots experiment paper|contact``: re-run the paper's experiments (or ours beside them,
+with the map resolved at contact), write plots and a table."""
 
 import argparse
 
@@ -10,7 +11,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(
         sub, "experiment", "re-run the paper's experiments and write plots and a table", run
     )
-    p.add_argument("which", choices=["paper"], help="the experiment set")
+    p.add_argument(
+        "which",
+        choices=["paper", "contact"],
+        help="the experiment set: the paper's, or the map resolved at contact",
+    )
     p.add_argument("--out", default="experiments", help="output folder (default: experiments)")
     p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
     p.add_argument("--seed", type=int, default=1, help="training seed (default: 1)")
@@ -25,7 +30,9 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     try:
-        summary = run_paper(args.out, quick=args.quick, seed=args.seed, jobs=args.jobs, only=only)
+        summary = run_paper(
+            args.out, quick=args.quick, seed=args.seed, jobs=args.jobs, only=only, which=args.which
+        )
     except ValueError as e:
         raise UsageError(str(e)) from None
     lines = [f"wrote {args.out}/results.md, learning curves (.csv, .png) and policies"]

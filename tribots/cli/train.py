@@ -25,8 +25,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="policy file to write")
     p.add_argument(
         "--map",
-        choices=["grid", "lattice"],
-        help="approximator (default: grid on the grid preset, else lattice)",
+        choices=["grid", "lattice", "contact"],
+        help="approximator (default: grid on the grid preset, else lattice); contact: a "
+        "lattice with the paper's number of knots crowded where the intercept is decided, "
+        "trained with restarts near the ball",
+    )
+    p.add_argument(
+        "--restart",
+        type=float,
+        help="share of training trajectories that restart from a state visited near the ball "
+        "(default: 0.3 with --map contact, else 0)",
     )
     p.add_argument(
         "--mode",
@@ -57,7 +65,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tribots.core.policyfile import PolicyFile, save_policy
-    from tribots.learning.train import paper_map, train
+    from tribots.learning.layouts import CONTACT_TRAINING, map_spec
+    from tribots.learning.train import train
 
     preset = preset_arg(args.preset)
     if args.steps <= 0:
@@ -68,7 +77,17 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise UsageError(f"--out: folder {out.parent} does not exist")
     kind = args.map or ("grid" if preset.name == "grid" else "lattice")
-    spec = paper_map(preset, kind, mirror=not args.no_mirror)
+    layout = "contact" if kind == "contact" else "paper"
+    if layout == "contact":
+        kind = "lattice"
+        if args.no_mirror:
+            raise UsageError("--map contact covers y >= 0 only: it cannot go with --no-mirror")
+    spec = map_spec(preset, kind, layout, mirror=not args.no_mirror)
+    settings = dict(CONTACT_TRAINING) if layout == "contact" else {}
+    if args.restart is not None:
+        if not 0.0 <= args.restart <= 1.0:
+            raise UsageError(f"--restart must be in [0, 1], got {args.restart}")
+        settings["restart"] = args.restart
     eval_every = args.eval_every if args.eval_every is not None else max(args.steps // 10, 1)
     if eval_every < 0:
         raise UsageError(f"--eval-every must be >= 0, got {eval_every}")
@@ -86,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         eval_cases=args.eval_cases,
         progress=progress,
         compensate=compensate,
+        **settings,
     )
     if progress is not None and sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -95,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "mode": args.mode,
         "sizes": list(spec.sizes),
+        "layout": layout,
+        "settings": settings,
         "curve": result.curve,
     }
     save_policy(out, PolicyFile(result.qmap, spec.mirror, preset.name, meta, compensate))
@@ -103,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
         "out": str(out),
         "preset": preset.name,
         "map": kind,
+        "layout": layout,
+        "settings": settings,
         "sizes": list(spec.sizes),
         "mirror": spec.mirror,
         "compensate": compensate,
@@ -119,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
         "stats": result.stats,
     }
     text = (
-        f"trained a {kind} map ({'x'.join(map(str, spec.sizes))}"
+        f"trained a {kind} map{' (knots dense at contact)' if layout == 'contact' else ''} "
+        f"({'x'.join(map(str, spec.sizes))}"
         f"{', mirrored' if spec.mirror else ''}) on preset {preset.name}: {args.steps:,} steps "
         f"in {result.seconds:.1f} s ({result.stats['transitions_per_s'] / 1e6:.2f} M steps/s)\n"
     )

@@ -18,6 +18,7 @@ from pathlib import Path
 from sim import get_preset, make_policy, score_policy
 from sim.cases import DEFAULT_TEST_SEED
 from tribots.core.report import finite
+from tribots.learning.layouts import CONTACT_TRAINING
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,10 @@ class Experiment:
     mirror: bool = True
     compensate: bool = False
     """Decide on the state predicted to when the action takes effect (latency compensation)."""
+    layout: str = "paper"
+    """Where the map's knots lie: a name in :data:`tribots.learning.layouts.MAPS`."""
+    settings: dict = field(default_factory=dict)
+    """Training settings beyond the paper's (keyword arguments of ``train``)."""
     paper: dict = field(default_factory=dict)
     """The paper's figures (rates as fractions, times in s); absent where it gives none."""
     paper_source: str = ""
@@ -105,6 +110,33 @@ PAPER_EXPERIMENTS: tuple[Experiment, ...] = (
 )
 
 
+CONTACT_EXPERIMENTS: tuple[Experiment, ...] = (
+    _exp(
+        "lattice-contact",
+        "lattice map with knots dense at contact, restarts near the ball",
+        "lattice",
+        "lattice",
+        _LATTICE,
+        _LATTICE_SRC,
+        layout="contact",
+        settings=CONTACT_TRAINING,
+    ),
+    _exp(
+        "delay-contact",
+        "lattice map dense at contact with delays, deciding on the predicted state",
+        "delay",
+        "lattice",
+        _DELAY,
+        _DELAY_SRC,
+        compensate=True,
+        layout="contact",
+        settings=CONTACT_TRAINING,
+    ),
+)
+"""Beyond the paper: the same task and actions, learned with the map resolved at contact."""
+EXPERIMENT_SETS = {"paper": PAPER_EXPERIMENTS, "contact": CONTACT_EXPERIMENTS}
+
+
 @dataclass
 class ExperimentResult:
     experiment: Experiment
@@ -118,11 +150,12 @@ class ExperimentResult:
 def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResult:
     """Train and score one experiment (in a worker process)."""
     from tribots.core.policyfile import PolicyFile, save_policy
-    from tribots.learning.train import paper_map, train
+    from tribots.learning.layouts import map_spec
+    from tribots.learning.train import train
 
     exp, seed, eval_every, eval_cases, final_cases, out = args
     preset = get_preset(exp.preset)
-    spec = paper_map(preset, exp.map, mirror=exp.mirror)
+    spec = map_spec(preset, exp.map, exp.layout, mirror=exp.mirror)
 
     def progress(line: str) -> None:
         sys.stderr.write(f"[{exp.key}] {line}\n")
@@ -138,6 +171,7 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         eval_cases=eval_cases,
         progress=progress,
         compensate=exp.compensate,
+        **exp.settings,
     )
     final = score_policy(r.policy(exp.key), preset, final_cases, DEFAULT_TEST_SEED).to_dict()
     path = Path(out) / f"{exp.key}.policy"
@@ -149,6 +183,8 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         "sizes": list(spec.sizes),
         "curve": r.curve,
         "experiment": exp.key,
+        "layout": exp.layout,
+        "settings": exp.settings,
     }
     save_policy(path, PolicyFile(r.qmap, spec.mirror, preset.name, meta, exp.compensate))
     return ExperimentResult(exp, r.curve, final, r.seconds, r.stats["transitions_per_s"], str(path))
@@ -160,16 +196,20 @@ def run_paper(
     seed: int = 1,
     jobs: int | None = None,
     only: list[str] | None = None,
+    which: str = "paper",
 ) -> dict:
-    """Run the paper's experiments into folder ``out``; return the summary written there.
+    """Run the experiment set ``which`` into folder ``out``; return the summary written there.
 
     ``quick`` shortens every run (for tests): 200,000 steps, 2,000 test cases.
     """
+    if which not in EXPERIMENT_SETS:
+        raise ValueError(f"unknown experiment set {which!r}; use {' or '.join(EXPERIMENT_SETS)}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    exps = [e for e in PAPER_EXPERIMENTS if not only or e.key in only]
+    chosen = EXPERIMENT_SETS[which]
+    exps = [e for e in chosen if not only or e.key in only]
     if only and len(exps) != len(set(only)):
-        known = ", ".join(e.key for e in PAPER_EXPERIMENTS)
+        known = ", ".join(e.key for e in chosen)
         raise ValueError(f"unknown experiment in {only}; known: {known}")
     if quick:
         exps = [Experiment(**{**asdict(e), "steps": 200_000}) for e in exps]
@@ -187,6 +227,7 @@ def run_paper(
     else:
         results = [_run_one(t) for t in tasks]
     summary = {
+        "set": which,
         "quick": quick,
         "seed": seed,
         "test_cases": final_cases,
@@ -294,7 +335,9 @@ def _fmt(x: float | None, pct: bool = True) -> str:
 
 def _results_md(summary: dict) -> str:
     lines = [
-        "# The paper's experiments, re-run",
+        "# The paper's experiments, re-run"
+        if summary.get("set", "paper") == "paper"
+        else "# Beyond the paper: the map resolved at contact",
         "",
         f"Final scores on {summary['test_cases']:,} test cases (seed {summary['test_seed']}) of "
         f"each preset; training seed {summary['seed']}"

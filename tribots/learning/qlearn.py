@@ -63,6 +63,8 @@ ST_EXITS = 3
 ST_CAPS = 4
 ST_ABS_TD = 5
 N_STATS = 6
+CARRY_SIZE = 5
+"""Entries of the carried trajectory state (see :func:`q_learn`)."""
 
 
 class TrainConfig(NamedTuple):
@@ -99,6 +101,14 @@ class TrainConfig(NamedTuple):
     compensate: int = 0
     """1: decide on the state predicted, with the model, to the time the action takes effect
     (latency compensation; trajectory mode). Without delays it changes nothing."""
+    restart: float = 0.0
+    """Share of trajectories that start from a state an earlier trajectory visited near the
+    ball (trajectory mode), so the final approach, where the intercept is decided, is
+    trained far more often than random starts reach it. 0: every start is random."""
+    near: float = 1.0
+    """Ball distance (m) within which a visited state may be kept for restarts."""
+    keep: float = 0.05
+    """Chance that a visited state near the ball is kept (a sparse, fresh sample)."""
 
 
 @njit(cache=True)
@@ -212,12 +222,15 @@ def q_learn(
     obs: np.ndarray,
     carry: np.ndarray,
     stats: np.ndarray,
+    pool: np.ndarray,
 ) -> None:
     """Run ``n_steps`` Q-learning steps (transitions), numbered from ``step0``.
 
     ``row``/``obs`` are the true and the observed state of the current trajectory and
-    ``carry`` = (previous acceleration x, y, actions so far, started flag); all four persist
-    between calls. ``stats`` accumulates the counters named ``ST_*``.
+    ``carry`` = (previous acceleration x, y, actions so far, started flag, states kept);
+    ``pool[P, 2 * STATE_SIZE + 2]`` holds the kept states for restarts (true row, observed
+    row, previous acceleration); all persist between calls. ``stats`` accumulates the
+    counters named ``ST_*``.
     """
     m = STATE_DIM + 1
     idx = np.empty(m, dtype=np.int64)
@@ -229,6 +242,8 @@ def q_learn(
     pred = np.empty(obs.shape[0])
     lead = cfg.cmd_delay_steps + cfg.obs_delay_steps if cfg.compensate == 1 else 0
     n_rows = W.shape[0]
+    n_pool = pool.shape[0]
+    n_row = row.shape[0]
     dim = counts.shape[0]
     log_ratio = math.log(cfg.alpha1 / cfg.alpha0)
     have_next = False
@@ -256,11 +271,19 @@ def q_learn(
             k = features(kind, x, knots, counts, strides, idx, w)
         else:
             if carry[3] == 0.0:
-                sample_start(cfg, row)
-                obs[:] = row
                 carry[0] = 0.0
                 carry[1] = 0.0
-                carry[2] = 0.0
+                if cfg.restart > 0.0 and carry[4] > 0.0 and np.random.random() < cfg.restart:
+                    j = np.random.randint(0, int(min(carry[4], n_pool)))
+                    row[:] = pool[j, :n_row]
+                    obs[:] = pool[j, n_row : 2 * n_row]
+                    carry[0] = pool[j, 2 * n_row]
+                    carry[1] = pool[j, 2 * n_row + 1]
+                    carry[2] = 0.5  # under way: the first decision predicts the whole lead
+                else:
+                    sample_start(cfg, row)
+                    obs[:] = row
+                    carry[2] = 0.0
                 carry[3] = 1.0
                 stats[ST_TRAJECTORIES] += 1
             if have_next:
@@ -310,6 +333,19 @@ def q_learn(
                 next_mirrored = False
                 if cfg.mirror == 1:
                     next_mirrored = canonical_state(x)
+                if (
+                    cfg.restart > 0.0
+                    and n_pool > 0
+                    and x[0] * x[0] + x[1] * x[1] < cfg.near * cfg.near
+                    and np.random.random() < cfg.keep
+                ):
+                    kept = int(carry[4])
+                    j = kept if kept < n_pool else np.random.randint(0, n_pool)
+                    pool[j, :n_row] = row
+                    pool[j, n_row : 2 * n_row] = obs
+                    pool[j, 2 * n_row] = ax
+                    pool[j, 2 * n_row + 1] = ay
+                    carry[4] += 1.0
                 k2 = features(kind, x, knots, counts, strides, idx2, w2)
                 q_values(W, idx2, w2, k2, q)
                 target = STEP_REWARD + GAMMA * q[greedy_action(q)]

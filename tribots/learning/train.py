@@ -21,6 +21,7 @@ from tribots.core.mdp import N_ACTIONS
 from tribots.core.state import STATE_SIZE
 from tribots.learning.batch_policy import LearnedPolicy
 from tribots.learning.qlearn import (
+    CARRY_SIZE,
     N_STATS,
     ST_CAPS,
     ST_CONTACTS,
@@ -34,6 +35,8 @@ from tribots.learning.qlearn import (
     seed_kernel_rng,
 )
 
+POOL_SIZE = 50_000
+"""Visited states kept for restarts (``restart`` > 0): about 10 MB."""
 KINDS = {"grid": GRID, "lattice": LATTICE}
 MODES = {"trajectory": TRAJECTORY, "transition": TRANSITION}
 
@@ -49,8 +52,27 @@ class MapSpec:
     """Cells per dimension (grid) or points per dimension (lattice)."""
     mirror: bool = True
     """Cover y >= 0 only and use the task's mirror symmetry for y < 0."""
+    knots: tuple[tuple[float, ...], ...] | None = None
+    """Explicit sorted knots per dimension (non-uniform); None: ``sizes`` evenly spaced knots
+    from ``lo`` to ``hi``. With knots, ``lo``, ``hi`` and ``sizes`` must agree with them."""
+
+    def __post_init__(self) -> None:
+        if self.knots is None:
+            return
+        if len(self.knots) != len(self.sizes):
+            raise ValueError("need one knot list per dimension")
+        for d, k in enumerate(self.knots):
+            n = len(k) - (1 if self.kind == "grid" else 0)
+            if n != self.sizes[d] or k[0] != self.lo[d] or k[-1] != self.hi[d]:
+                raise ValueError(f"knots of dimension {d} disagree with lo, hi or sizes")
 
     def build(self) -> FunctionMap:
+        if self.knots is not None:
+            if self.kind not in KINDS:
+                raise ValueError(f"unknown map kind {self.kind!r}; use grid or lattice")
+            return FunctionMap.from_knots(
+                KINDS[self.kind], [np.array(k) for k in self.knots], N_ACTIONS
+            )
         if self.kind == "grid":
             return FunctionMap.grid(self.lo, self.hi, self.sizes, N_ACTIONS)
         if self.kind == "lattice":
@@ -101,6 +123,9 @@ def make_config(
     alpha1: float = 0.01,
     max_actions: int = 20,
     compensate: bool = False,
+    restart: float = 0.0,
+    near: float = 1.0,
+    keep: float = 0.05,
 ) -> TrainConfig:
     x_lo, x_hi, y_max = working_area(preset)
     return TrainConfig(
@@ -125,6 +150,9 @@ def make_config(
         mode=MODES[mode],
         max_actions=int(max_actions),
         compensate=int(compensate),
+        restart=float(restart),
+        near=float(near),
+        keep=float(keep),
     )
 
 
@@ -157,15 +185,16 @@ def train(
     seed_kernel_rng(seed)
     row = np.zeros(STATE_SIZE)
     obs = np.zeros(STATE_SIZE)
-    carry = np.zeros(4)
+    carry = np.zeros(CARRY_SIZE)
     stats = np.zeros(N_STATS)
+    pool = np.zeros((POOL_SIZE if cfg.restart > 0 else 0, 2 * STATE_SIZE + 2))
     result = TrainResult(qmap, spec, steps, seed, compensate=compensate)
     policy = result.policy()
     marks = set(range(eval_every, steps, eval_every)) if eval_every > 0 else set()
     if eval_every > 0:
         marks.add(steps)
     args = (qmap.kind, qmap.knots, qmap.counts, qmap.strides, qmap.W, cfg)
-    q_learn(*args, 0, 0, row, obs, carry, stats)  # compile or load the kernel before timing
+    q_learn(*args, 0, 0, row, obs, carry, stats, pool)  # compile or load the kernel before timing
     done = 0
     t_train = 0.0
     t0 = time.perf_counter()
@@ -175,7 +204,7 @@ def train(
         if upcoming:
             nxt = min(upcoming)
         t1 = time.perf_counter()
-        q_learn(*args, nxt - done, done, row, obs, carry, stats)
+        q_learn(*args, nxt - done, done, row, obs, carry, stats, pool)
         t_train += time.perf_counter() - t1
         done = nxt
         rate = done / t_train if t_train > 0 else math.nan
