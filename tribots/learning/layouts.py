@@ -55,10 +55,10 @@ def focused_map(preset: Preset, kind: str, sizes: tuple[int, ...], focus: tuple[
 def contact_focus(preset: Preset) -> tuple[Focus, ...]:
     """The crowding of :func:`contact_map`: (ball x, y, robot vx, robot vy, ball speed)."""
     return (
-        Focus(FACE_X - 0.24, 0.8, 3.0),
-        Focus(0.0, 0.5, 3.0),
+        Focus(FACE_X - 0.19, 0.6, 5.0),
+        Focus(0.0, 0.4, 4.0),
         Focus(0.0, 1.5, 0.0),
-        Focus(0.0, 0.6, 2.0),
+        Focus(0.0, 0.5, 3.0),
         Focus(0.0, 1.5, 1.0),
     )
 
