@@ -52,21 +52,22 @@ def focused_map(preset: Preset, kind: str, sizes: tuple[int, ...], focus: tuple[
     return MapSpec(kind, box.lo, box.hi, tuple(sizes), True, knots)
 
 
-def contact_focus(preset: Preset) -> tuple[Focus, ...]:
-    """The crowding of :func:`contact_map`: (ball x, y, robot vx, robot vy, ball speed)."""
-    return (
-        Focus(FACE_X - 0.19, 0.6, 5.0),
-        Focus(0.0, 0.4, 4.0),
-        Focus(0.0, 1.5, 0.0),
-        Focus(0.0, 0.5, 3.0),
-        Focus(0.0, 1.5, 1.0),
-    )
+CONTACT_FOCUS: tuple[Focus, ...] = (
+    Focus(FACE_X - 0.19, 0.6, 5.0),
+    Focus(0.0, 0.4, 4.0),
+    Focus(0.0, 1.5, 0.0),
+    Focus(0.0, 0.5, 3.0),
+    Focus(0.0, 1.5, 1.0),
+)
+"""The crowding of :func:`contact_map` over (ball x, y, robot vx, robot vy, ball speed), in
+metres and m/s, chosen on ``lattice`` by 10 M-step tries: crowding much harder (or also in
+vx, or more knots in ball speed) scored worse, as the far region then goes untrained."""
 
 
 def contact_map(preset: Preset, kind: str = "lattice") -> MapSpec:
     """The paper's number of knots, crowded where the intercept is won or lost."""
     sizes = paper_map(preset, kind).sizes
-    return focused_map(preset, kind, sizes, contact_focus(preset))
+    return focused_map(preset, kind, sizes, CONTACT_FOCUS)
 
 
 MAPS = {"paper": paper_map, "contact": contact_map}
