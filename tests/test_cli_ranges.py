@@ -62,6 +62,14 @@ def test_the_command_line_refuses_out_of_range_values_before_starting(argv, caps
         (["drive", "tcp://127.0.0.1:5999", "--cycles", "0"], "--cycles"),
         (["replay", "x.log", "--tol", "-1"], "--tol"),
         (["conformance", "tcp://127.0.0.1:5999", "--timeout", "0"], "--timeout"),
+        (["train", "--out", "x.policy", "--steps", "0"], "--steps"),
+        (["train", "--out", "x.policy", "--seed", "-1"], "--seed"),
+        (["train", "--out", "x.policy", "--restart", "1.01"], "--restart"),
+        (["train", "--out", "x.policy", "--restart", "-0.01"], "--restart"),
+        (["train", "--out", "x.policy", "--eval-every", "-1"], "--eval-every"),
+        (["experiment", "paper", "--jobs", "0"], "--jobs"),
+        (["sweep", "--out", "x", "--workers", "0"], "--workers"),
+        (["sweep", "--out", "x", "--cases", "0"], "--cases"),
     ],
 )
 def test_each_command_refuses_its_out_of_range_numbers_at_once(argv, what, capsys) -> None:

@@ -46,6 +46,8 @@ EVAL_CASES_MAX = 1_000_000
 """Most test cases one ``tribots eval`` scores (20 times the standard set, ~1 GB of state)."""
 SCENARIO_CASES_MAX = 100_000
 """Most episodes one ``tribots scenario`` ticks a tree through (about an hour here)."""
+TRAIN_STEPS_MAX = 10**11
+"""Most transitions one training run may ask for (over a day at 1 M/s)."""
 SEED_MAX = 2**63 - 1
 """Seeds are non-negative integers below 2^63 (what NumPy's generators and the wire take)."""
 

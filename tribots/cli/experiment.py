@@ -3,7 +3,7 @@ with the map resolved at contact), write plots and a table."""
 
 import argparse
 
-from tribots.cli.common import UsageError, add_command, emit
+from tribots.cli.common import SEED_MAX, UsageError, add_command, bounded, emit
 from tribots.core.report import pct, seconds
 
 
@@ -18,8 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="experiments", help="output folder (default: experiments)")
     p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
-    p.add_argument("--seed", type=int, default=1, help="training seed (default: 1)")
-    p.add_argument("--jobs", type=int, help="experiments run at once (default: 2 or cores)")
+    p.add_argument(
+        "--seed", type=bounded(int, 0, SEED_MAX), default=1, help="training seed (default: 1)"
+    )
+    p.add_argument(
+        "--jobs", type=bounded(int, 1, 64), help="experiments run at once (default: 2 or cores)"
+    )
     p.add_argument("--only", help="comma-separated experiment keys (default: all)")
 
 
@@ -27,8 +31,6 @@ def run(args: argparse.Namespace) -> int:
     from tribots.learning.experiments import run_paper
 
     only = [k.strip() for k in args.only.split(",")] if args.only else None
-    if args.jobs is not None and args.jobs < 1:
-        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     try:
         summary = run_paper(
             args.out, quick=args.quick, seed=args.seed, jobs=args.jobs, only=only, which=args.which

@@ -5,8 +5,12 @@ import sys
 from pathlib import Path
 
 from tribots.cli.common import (
+    EVAL_CASES_MAX,
+    SEED_MAX,
+    TRAIN_STEPS_MAX,
     UsageError,
     add_command,
+    bounded,
     emit,
     preset_arg,
     preset_names,
@@ -20,8 +24,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--preset", default="lattice", help=f"one of {preset_names()} (default: lattice)"
     )
-    p.add_argument("--steps", type=int, default=10_000_000, help="transitions (default: 1e7)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the training run (default: 1)")
+    p.add_argument(
+        "--steps",
+        type=bounded(int, 1, TRAIN_STEPS_MAX),
+        default=10_000_000,
+        help=f"transitions (default: 1e7; at most {TRAIN_STEPS_MAX:.0e})",
+    )
+    p.add_argument(
+        "--seed",
+        type=bounded(int, 0, SEED_MAX),
+        default=1,
+        help="seed of the training run (default: 1)",
+    )
     p.add_argument("--out", required=True, help="policy file to write")
     p.add_argument(
         "--map",
@@ -32,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--restart",
-        type=float,
+        type=bounded(float, 0.0, 1.0),
         help="share of training trajectories that restart from a state visited near the ball "
         "(default: 0.3 with --map contact, else 0)",
     )
@@ -51,12 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--eval-every",
-        type=int,
+        type=bounded(int, 0, TRAIN_STEPS_MAX),
         help="score the greedy policy every N steps (default: steps/10; 0: never)",
     )
     p.add_argument(
         "--eval-cases",
-        type=int,
+        type=bounded(int, 1, EVAL_CASES_MAX),
         default=10_000,
         help="test cases per evaluation during training (default: 10000)",
     )
@@ -69,10 +83,6 @@ def run(args: argparse.Namespace) -> int:
     from tribots.learning.train import train
 
     preset = preset_arg(args.preset)
-    if args.steps <= 0:
-        raise UsageError(f"--steps must be positive, got {args.steps}")
-    if args.eval_cases <= 0:
-        raise UsageError(f"--eval-cases must be positive, got {args.eval_cases}")
     out = Path(args.out)
     if not out.parent.is_dir():
         raise UsageError(f"--out: folder {out.parent} does not exist")
@@ -85,12 +95,8 @@ def run(args: argparse.Namespace) -> int:
     spec = map_spec(preset, kind, layout, mirror=not args.no_mirror)
     settings = dict(CONTACT_TRAINING) if layout == "contact" else {}
     if args.restart is not None:
-        if not 0.0 <= args.restart <= 1.0:
-            raise UsageError(f"--restart must be in [0, 1], got {args.restart}")
         settings["restart"] = args.restart
     eval_every = args.eval_every if args.eval_every is not None else max(args.steps // 10, 1)
-    if eval_every < 0:
-        raise UsageError(f"--eval-every must be >= 0, got {eval_every}")
     compensate = args.compensate
     if compensate is None:
         compensate = bool(preset.command_delay_cycles or preset.observation_delay_cycles)
