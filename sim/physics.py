@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from tribots.core.constants import CYCLE_STEPS
-from tribots.core.contact import body_distance, touch_outcome
+from tribots.core.contact import touch_outcome
 from tribots.core.model import clip_acceleration, motion
 from tribots.core.state import (
     BSPEED,
@@ -29,7 +29,7 @@ from tribots.core.state import (
     TIMEOUT,
 )
 
-__all__ = ["advance_cycle", "body_distance", "clip_acceleration", "physics_step"]
+__all__ = ["advance_cycle", "physics_step"]
 
 
 @njit(cache=True)

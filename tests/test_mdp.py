@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.cases import make_cases
-from sim.physics import clip_acceleration, physics_step
+from sim.physics import physics_step
 from sim.presets import PRESETS
 from tribots.core.mdp import (
     FAIL_VALUE,
@@ -27,6 +27,7 @@ from tribots.core.mdp import (
     mdp_state,
     mirror_action,
 )
+from tribots.core.model import clip_acceleration
 from tribots.core.state import (
     BSPEED,
     BUX,

@@ -11,8 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.physics import advance_cycle, body_distance, clip_acceleration, physics_step
-from tribots.core.model import orientation_step, wrap_angle
+from sim.physics import advance_cycle, physics_step
+from tribots.core.contact import body_distance
+from tribots.core.model import clip_acceleration, orientation_step, wrap_angle
 from tribots.core.state import (
     BSPEED,
     BUX,

@@ -12,7 +12,7 @@ from behaviours.config import ConfigError, load_config
 from behaviours.learned import LearnedIntercept
 from behaviours.testing import world
 from sim import score_policy
-from sim.physics import clip_acceleration, physics_step
+from sim.physics import physics_step
 from sim.presets import get_preset
 from tribots.cli import main
 from tribots.core.approx import FunctionMap
@@ -26,6 +26,7 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
+from tribots.core.model import clip_acceleration
 from tribots.core.planner import (
     HOLD_STEPS,
     MAX_LOOKAHEAD,

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from sim.physics import clip_acceleration, physics_step
+from sim.physics import physics_step
 from tribots.core.approx import features, kaczmarz_update, q_values
 from tribots.core.mdp import (
     FAIL_VALUE,
@@ -35,7 +35,7 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
-from tribots.core.model import motion_step
+from tribots.core.model import clip_acceleration, motion_step
 from tribots.core.state import (
     BSPEED,
     BUX,
