@@ -302,3 +302,35 @@ def test_the_command_prints_the_table_or_the_json(capsys, swept):
     rc, text, _ = sweep_cli(capsys, *argv[:3], "1", *argv[4:], "--out", str(out), "--quiet")
     assert rc == 0
     assert "one seed: no spread" in text
+
+
+def test_the_contact_layout_can_be_swept_with_its_own_knots_and_training() -> None:
+    """The contact map's experiment, and the layout set on the paper's lattice experiment,
+    resolve to the contact layout's knots and sizes; its training settings come along."""
+    from sim.presets import get_preset
+    from tribots.learning.layouts import CONTACT_TRAINING, contact_map
+    from tribots.learning.sweep.grid import run_map
+
+    want = contact_map(get_preset("lattice"), "lattice")
+    (own,) = expand(parse_experiments("lattice-contact"), [1], parse_sets([STEPS]), CASES)
+    (set_,) = expand(
+        parse_experiments("lattice"), [1], parse_sets([STEPS, "layout=contact"]), CASES
+    )
+    for run in (own, set_):
+        spec = run_map(run.param_dict)
+        assert spec.knots == want.knots and spec.knots is not None
+        assert run.param_dict["sizes"] == list(want.sizes)
+    assert own.param_dict["restart"] == CONTACT_TRAINING["restart"]
+    assert set_.param_dict["restart"] == 0.0  # only the experiment brings its settings
+    (paper,) = tiny_runs("1")
+    assert run_map(paper.param_dict).knots is None and paper.group != set_.group
+
+
+def test_sizes_of_a_laid_out_map_are_its_own() -> None:
+    with pytest.raises(SweepError, match="own sizes"):
+        expand(
+            parse_experiments("lattice"),
+            [1],
+            parse_sets([STEPS, "layout=contact", "sizes=9x9x9x9x5"]),
+            CASES,
+        )

@@ -145,8 +145,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--lookahead is for learned policies; catch does not plan")
     if args.config and not Path(args.config).is_file():
         raise UsageError(f"--config: no such tree file {args.config!r}")
-    if args.seconds is not None and not args.seconds > 0:
-        raise UsageError(f"--seconds must be positive, got {args.seconds}")
     opts = RunOptions(
         backend=args.backend,
         scenario=args.scenario,

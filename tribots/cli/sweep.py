@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--experiments",
         default="lattice",
-        help="comma-separated keys of `tribots experiment paper` (default: lattice)",
+        help="comma-separated keys of `tribots experiment paper` or `contact` (default: lattice)",
     )
     p.add_argument(
         "--seeds", default="1-5", help="training seeds: 1-5, 1,3,7 or 1-3,9 (default: 1-5)"

@@ -5,6 +5,7 @@ user set), so its identity changes whenever anything that shapes its result does
 made under other parameters is never taken for this one.
 """
 
+import dataclasses
 import hashlib
 import inspect
 import itertools
@@ -14,8 +15,9 @@ from dataclasses import dataclass
 
 from sim.cases import DEFAULT_TEST_SEED
 from sim.presets import PRESETS, get_preset
-from tribots.learning.experiments import PAPER_EXPERIMENTS, Experiment
-from tribots.learning.train import KINDS, MODES, make_config, paper_map
+from tribots.learning.experiments import CONTACT_EXPERIMENTS, PAPER_EXPERIMENTS, Experiment
+from tribots.learning.layouts import MAPS, map_spec
+from tribots.learning.train import KINDS, MODES, make_config
 
 
 class SweepError(ValueError):
@@ -101,6 +103,7 @@ EXPERIMENT_PARAMETERS: dict[str, tuple[Callable[[str], object], str]] = {
     "mirror": (_parse_bool, "use the task's mirror symmetry"),
     "compensate": (_parse_bool, "decide on the state predicted to when the action acts"),
     "sizes": (_sizes, "points (lattice) or cells (grid) per dimension, e.g. 17x11x12x12x6"),
+    "layout": (_choice(tuple(MAPS)), "where the map's knots lie (paper: evenly)"),
 }
 """Parameters that shape an experiment's run, beside its trainer's settings."""
 
@@ -190,7 +193,7 @@ def parse_sets(items: Sequence[str]) -> dict[str, list[object]]:
 
 def parse_experiments(text: str) -> list[Experiment]:
     """Experiments by key (``lattice,grid``), in the order given."""
-    by_key = {e.key: e for e in PAPER_EXPERIMENTS}
+    by_key = {e.key: e for e in (*PAPER_EXPERIMENTS, *CONTACT_EXPERIMENTS)}
     keys = [k.strip() for k in text.split(",") if k.strip()]
     if not keys:
         raise SweepError(f"no experiment given; known: {', '.join(by_key)}")
@@ -211,17 +214,38 @@ def base_params(exp: Experiment) -> dict[str, object]:
         "mirror": exp.mirror,
         "compensate": exp.compensate,
         "sizes": None,
+        "layout": exp.layout,
         **trainer_parameters(),
+        **exp.settings,
     }
 
 
 def resolve(params: dict[str, object]) -> tuple[tuple[str, object], ...]:
-    """Fill in what follows from the rest (the paper's sizes for the map kind) and freeze."""
+    """Fill in what follows from the rest (the layout's sizes for the map kind) and freeze.
+    Only the paper's even layout takes other sizes: a laid-out map's knots fix its own."""
     p = dict(params)
+    spec = run_map(p)
     if p["sizes"] is None:
-        spec = paper_map(get_preset(str(p["preset"])), str(p["map"]), mirror=bool(p["mirror"]))
         p["sizes"] = list(spec.sizes)
+    elif p["layout"] != "paper" and list(p["sizes"]) != list(spec.sizes):
+        raise SweepError(
+            f"the {p['layout']} layout has its own sizes; sweep sizes with layout=paper"
+        )
     return tuple(sorted(p.items()))
+
+
+def run_map(p: dict[str, object]):
+    """The map of a run: its layout over the preset's working area (at the run's sizes, for
+    the even paper layout)."""
+    try:
+        spec = map_spec(
+            get_preset(str(p["preset"])), str(p["map"]), str(p["layout"]), bool(p["mirror"])
+        )
+    except ValueError as e:
+        raise SweepError(str(e)) from None
+    if p["layout"] == "paper" and p["sizes"] is not None:
+        spec = dataclasses.replace(spec, sizes=tuple(int(x) for x in p["sizes"]))
+    return spec
 
 
 def expand(

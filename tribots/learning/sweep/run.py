@@ -18,8 +18,8 @@ from sim.scoring import score_policy
 from tribots import __version__
 from tribots.core.policyfile import PolicyFile, save_policy
 from tribots.core.report import finite
-from tribots.learning.sweep.grid import Run, trainer_parameters
-from tribots.learning.train import MapSpec, paper_map, train
+from tribots.learning.sweep.grid import Run, run_map, trainer_parameters
+from tribots.learning.train import train
 
 FIGURES = ("intercept", "contact", "mean_time", "train_seconds")
 """The figures a sweep reports over seeds, as a run's record names them."""
@@ -34,17 +34,11 @@ class RunOutput:
     policy: bytes
 
 
-def map_spec(p: dict) -> MapSpec:
-    """The map of a run: the paper's over the preset's working area, at the run's sizes."""
-    spec = paper_map(get_preset(str(p["preset"])), str(p["map"]), mirror=bool(p["mirror"]))
-    return dataclasses.replace(spec, sizes=tuple(int(s) for s in p["sizes"]))
-
-
 def execute(run: Run) -> RunOutput:
     """Train, score on the run's test set, and return the record and the policy bytes."""
     p = run.param_dict
     preset = get_preset(str(p["preset"]))
-    spec = map_spec(p)
+    spec = run_map(p)
     config = {k: p[k] for k in trainer_parameters()}
     t0 = time.perf_counter()
     result = train(
