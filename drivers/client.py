@@ -65,6 +65,8 @@ class Driver:
         self.welcome: P.Welcome | None = None
         self.version = P.PROTOCOL_VERSION
         self.last_frame: P.Frame | None = None
+        self.last_frame_wire: dict | None = None
+        """The last frame handed out as on the wire (for a recorder attached later)."""
         self.last_status: P.Status | None = None
         self.last_pong: P.Pong | None = None
         self.last_error: P.Error | None = None
@@ -114,6 +116,7 @@ class Driver:
         self._make_socket()
 
     def close(self, bye: bool = True) -> None:
+        self._skip_pending()  # a frame received but never handed out is still logged
         if self.sock is not None:
             if bye and self.connected:
                 self._send(P.Bye())
@@ -246,6 +249,7 @@ class Driver:
                 f, self._pending = self._pending, None
                 self._last_seq = f.sensor.seq
                 self.last_frame = f
+                self.last_frame_wire = self._pending_wire
                 self.counts["frame"] += 1
                 if self.recorder is not None:
                     self.recorder.record("frame", self._pending_wire)

@@ -242,3 +242,121 @@ def test_bare_loop_on_a_fake_clock():
 def test_summary_of_no_cycles_is_nan_not_an_error():
     s = CycleStats().summary()
     assert math.isnan(s["compute_ms_p99"]) and math.isnan(s["jitter_ms_p99"])
+
+
+# ---------------------------------------------------------------- a lost link, waited for
+
+
+class SpyHook:
+    """Hands every frame on; counts the episodes the loop abandons."""
+
+    done = False
+
+    def __init__(self) -> None:
+        self.abandoned = 0
+
+    def on_frame(self, frame):
+        return frame, False
+
+    def after_cycle(self, frame, world, cmd, leaf) -> None:
+        pass
+
+    def idle(self) -> None:
+        pass
+
+    def abandon(self) -> None:
+        self.abandoned += 1
+
+
+class SilentLink(FakeLink):
+    """A fake link that is silent (stale, no frames) in the given spans of fake time."""
+
+    def __init__(self, clock: FakeClock, spans: list[tuple[float, float]]) -> None:
+        super().__init__(clock, receive_s=0.0, send_s=0.0)
+        self.spans = spans
+
+    def _silent(self) -> bool:
+        return any(a <= self.clock() < b for a, b in self.spans)
+
+    def __getattribute__(self, name: str):
+        if name == "stale":  # the loop reads it after each poll
+            return object.__getattribute__(self, "_silent")()
+        return object.__getattribute__(self, name)
+
+    def poll(self, timeout: float = 0.0):
+        self.frames = not self._silent()
+        return super().poll(timeout)
+
+
+def lost_loop(spans, **kw):
+    clock = FakeClock()
+    link = SilentLink(clock, spans)
+    ctl = FakeController(clock)
+    hook, said = SpyHook(), []
+    loop = ControlLoop(link, ctl, hook=hook, clock=clock, sleep=clock.sleep, manage_gc=False,
+                       on_lost=lambda s, left: said.append((s, left)), **kw)  # fmt: skip
+    return loop, link, hook, said, clock
+
+
+EPS = 1e-6
+
+
+def test_the_silence_limit_and_the_reconnect_deadline_at_their_boundaries():
+    loop, link, hook, said, clock = lost_loop([(0.0, 1e9)], silence_limit=5.0, reconnect_s=30.0)
+    t0 = clock.t
+    assert not loop.cycle()  # the silence starts
+    clock.t = t0 + 5.0  # just inside the silence limit: not lost yet
+    loop.cycle()
+    assert said == [] and hook.abandoned == 0 and loop.stats.links_lost == 0
+    clock.t = t0 + 5.0 + EPS  # just outside: lost, said once, its episode abandoned
+    loop.cycle()
+    assert said == [(pytest.approx(5.0 + EPS), pytest.approx(30.0 - EPS))]
+    assert hook.abandoned == 1 and loop.stats.links_lost == 1
+    for k in range(1, 100):  # waited for, braking, said no more
+        clock.t = t0 + 5.0 + 0.3 * k
+        loop.cycle()
+    clock.t = t0 + 35.0  # just inside the reconnect deadline: still waited for
+    loop.cycle()
+    assert len(said) == 1 and hook.abandoned == 1
+    clock.t = t0 + 35.0 + EPS  # just outside: given up on
+    with pytest.raises(LinkError, match=r"for 35 s \(waited 30 s for it to come back\)"):
+        loop.cycle()
+    # every command sent while the link was silent was a brake answering no frame
+    assert len(link.sent) == loop.stats.brakes >= 100  # once a cycle (not twice in 1 µs)
+    assert all(c == DriveCommand.stop() and c.brake and seq == -1 for c, seq, _ in link.sent)
+    assert loop.controller.decisions == 0  # the behaviours never ran
+
+
+def test_a_peer_back_before_the_deadline_is_carried_on_and_locked_again():
+    # silent from 100.2 s (the first cycle after it starts the count); back inside 1 + 2 s
+    back = 100.2 + 3.0 - EPS
+    loop, link, hook, said, clock = lost_loop([(100.2, back)], silence_limit=1.0, reconnect_s=2.0)
+    loop.run(max_seconds=6.0)
+    assert loop.stats.links_lost == 1 and hook.abandoned == 1 and len(said) == 1
+    silent = [(c, seq) for c, seq, t in link.sent if 100.2 <= t < back]
+    assert silent and all(c.brake and seq == -1 for c, seq in silent)
+    after = [seq for _, seq, t in link.sent if t >= back]
+    assert len(after) > 50 and all(seq > 0 for seq in after)  # deciding again, on frames
+    dl = loop.deadlines
+    assert dl is not None and back < dl.t0 < back + 2 * P  # the phase of the peer that came back
+
+
+def test_a_peer_back_after_the_deadline_is_given_up_on_at_the_deadline():
+    loop, link, hook, said, clock = lost_loop(
+        [(100.2, 100.2 + 3.0 + 3 * P)], silence_limit=1.0, reconnect_s=2.0
+    )
+    with pytest.raises(LinkError, match="for 3 s"):
+        loop.run(max_seconds=6.0)
+    first_brake = next(t for c, seq, t in link.sent if seq == -1)
+    assert 3.0 < clock.t - first_brake <= 3.0 + P + EPS and len(said) == 1  # a cycle past it
+
+
+def test_no_reconnect_time_gives_up_at_the_silence_limit_as_before():
+    loop, link, hook, said, clock = lost_loop([(0.0, 1e9)], silence_limit=5.0)
+    loop.cycle()
+    clock.t += 5.0
+    loop.cycle()
+    clock.t += EPS
+    with pytest.raises(LinkError, match="for 5 s$"):
+        loop.cycle()
+    assert said == []

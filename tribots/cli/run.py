@@ -19,6 +19,7 @@ from tribots.cli.common import (
 )
 from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct
+from tribots.runtime.loop import RECONNECT_S, SILENCE_LIMIT_S
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -109,6 +110,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="against a robot (no episodes): stop after this long",
     )
+    g.add_argument(
+        "--reconnect-seconds",
+        type=bounded(float, 0.0, 3600.0),
+        default=RECONNECT_S,
+        metavar="S",
+        help=f"a simulator silent for {SILENCE_LIMIT_S:g} s is lost: brake and wait this long "
+        f"more for it to come back, then go on (the cut episode is run again) or give up "
+        f"(default: {RECONNECT_S:g}; 0: give up at once)",
+    )
     g = p.add_argument_group("output")
     g.add_argument("--record", metavar="LOG", help="record the link for `tribots replay LOG`")
     g.add_argument(
@@ -162,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
         curve=args.curve,
         seconds=args.seconds,
         truth=args.truth,
+        reconnect_s=args.reconnect_seconds,
     )
     out = sys.stderr if args.json else sys.stdout
 
@@ -193,6 +204,7 @@ def summary_text(d: dict) -> str:
             f"({pct(d['contact'])}), {d['timeouts']} timeouts; mean time to intercept "
             f"{_s(d['mean_time'])}"
         )
+    lines += _lost_lines(d)
     u = d.get("usage") or {}
     if u.get("share_of_ticks"):
         share = ", ".join(f"{k} {pct(v)}" for k, v in u["share_of_ticks"].items())
@@ -218,6 +230,17 @@ def summary_text(d: dict) -> str:
     if d.get("pictures"):
         lines.append("pictures: " + ", ".join(d["pictures"].values()))
     return "\n".join(lines)
+
+
+def _lost_lines(d: dict) -> list[str]:
+    lost = (d.get("link") or {}).get("lost", 0)
+    redone = d.get("episodes_redone", 0)
+    if not lost and not redone:
+        return []
+    links = f"link to the robot side lost {lost} time{'s' * (lost != 1)}"
+    if "episodes" not in d:
+        return [links]
+    return [f"{links}; {redone} episode{'s' * (redone != 1)} cut by a lost link, redone"]
 
 
 def _timing_line(tm: dict) -> str:

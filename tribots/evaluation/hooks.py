@@ -6,6 +6,11 @@ saw the last one end, hands the controller only frames of the current episode, r
 outcome from the frames (``episode``), counts which behaviour was in control, and keeps the
 true paths for the pictures. :class:`FreeRunHook` is for a robot (no episodes). The
 controller never sees what only a simulator knows: it gets ``frame.sensor``.
+
+An episode cut short by the link is run again, not scored: the loop abandons it when the link
+is lost, and a simulator that comes back without it (restarted: a new welcome, frames of no
+reset of ours) has it started anew; a reset that goes unanswered because the link went quiet
+is sent again when it is back. ``abandoned`` counts the episodes run again.
 """
 
 import math
@@ -47,10 +52,12 @@ class _Episode:
     """One episode as the hooks see it: the leaf in control tick by tick (counted as the tree
     ticker counts it, :class:`behaviours.ticker.LeafUsage`) and the path for the pictures."""
 
-    def __init__(self, index: int, start: Start, reset_seq: int) -> None:
+    def __init__(self, index: int, start: Start, reset_seq: int, session: int = 0) -> None:
         self.index = index
         self.start = start
         self.reset_seq = reset_seq
+        self.session = session
+        """The driver's welcome count when it began (a later welcome: a new session)."""
         self.leaves = LeafUsage()
         self.track: list[tuple[float, float, float, float, int]] = []
         self.names: list[str] = []
@@ -110,11 +117,14 @@ class ScenarioHook:
         """The paths are the simulator's true positions (else the world model's)."""
 
     def abandon(self) -> None:
-        """The link was closed mid-episode: run that start again on the next frame."""
+        """The link was lost mid-episode: run that start again on the next frame."""
         if self.current is not None:
             self._next = self.current.index
             self.abandoned += 1
         self.current = None
+
+    def _session(self) -> int:
+        return int(getattr(self.driver, "counts", {}).get("welcome", 0))
 
     def on_frame(self, frame: Any) -> tuple[Any, bool]:
         ep = frame.episode
@@ -122,7 +132,10 @@ class ScenarioHook:
             raise LinkError("the robot side sends no episodes: not a simulator")
         cur = self.current
         if cur is not None and ep.reset_seq != cur.reset_seq:
-            return None, False  # a frame of the episode before: wait for ours
+            if self._session() == cur.session:
+                return None, False  # a frame of the episode before: wait for ours
+            self.abandon()  # a new session without our episode: the simulator restarted
+            cur = None
         if cur is not None and ep.outcome == "running" and cur.ticks < self.max_cycles:
             return frame, False
         if cur is not None:
@@ -130,18 +143,27 @@ class ScenarioHook:
         if self._next >= len(self.starts):
             self.done = True
             return None, False
-        return self._begin(self._next), True
+        f = self._begin(self._next)
+        return f, f is not None
 
     def _begin(self, i: int) -> Any:
+        """Start episode ``i``: its first frame, or None if the link went quiet first (the
+        next frame after it is back starts it again)."""
         s = self.starts[i]
         d = self.driver
+        self._next = i
         seq = d.reset(state=s.state, case=s.case)
         if seq is None:
+            if d.stale:
+                return None
             raise LinkError("could not send a reset to the simulator")
+        session = self._session()
         end = time.monotonic() + RESET_TIMEOUT_S
         while True:
             left = end - time.monotonic()
             if left <= 0:
+                if d.stale or self._session() != session:
+                    return None
                 raise LinkError(f"the simulator did not start episode {i + 1} within 1 s")
             f = d.poll(min(left, 0.05))
             err = d.last_error
@@ -149,7 +171,7 @@ class ScenarioHook:
                 raise LinkError(f"the simulator refused episode {i + 1}: {err.message}")
             if f is not None and f.episode is not None and f.episode.reset_seq == seq:
                 break
-        self.current = _Episode(i, s, seq)
+        self.current = _Episode(i, s, seq, self._session())
         self._next = i + 1
         return f
 

@@ -9,6 +9,7 @@ stopped before anything ends, the summary, and the pictures (:mod:`tribots.evalu
 """
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ import numpy as np
 from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts, score, usage_summary
 from tribots.runtime.controller import Controller, ControllerConfig
 from tribots.runtime.cycle_stats import CycleStats
-from tribots.runtime.loop import ControlLoop
+from tribots.runtime.loop import RECONNECT_S, SILENCE_LIMIT_S, ControlLoop
 from tribots.runtime.session import (
     Interrupted,
     StopSignals,
@@ -73,6 +74,8 @@ class RunOptions:
     """Also run the same controller in-process on the true state (default: lab only)."""
     lookahead: int | None = None
     """Actions the learned policy plans ahead (None: a policy alone is greedy, a tree's own)."""
+    reconnect_s: float = RECONNECT_S
+    """A simulator silent past the silence limit is waited for this long more (braking)."""
 
     def resolved(self) -> "RunOptions":
         from sim.cases import DEFAULT_TEST_SEED
@@ -164,15 +167,21 @@ def truth_runs(
     return out
 
 
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def run_job(
     opts: RunOptions,
     *,
     say: Callable[[str], None] = print,
+    warn: Callable[[str], None] = _stderr,
     on_server: Callable[[Any], None] | None = None,
     on_episode: Callable[[dict], None] | None = None,
 ) -> dict[str, Any]:
     """Run the job; the result as a dict (``tribots run --json``). ``say`` gets the live
-    lines; ``on_server`` the simulator's process handle (tests)."""
+    lines, ``warn`` the line of a lost link (stderr); ``on_server`` the simulator's process
+    handle (tests)."""
     from sim.presets import get_preset
 
     t_job = time.monotonic()
@@ -266,12 +275,22 @@ def run_job(
                 say(f"controller: {config.describe()}; free run on {w.name} (Ctrl-C to stop)")
                 hook = FreeRunHook()
                 max_s = o.seconds or FREE_RUN_S
+            sim_kind = w.kind == "sim"
+
+            def lost(silent: float, left: float) -> None:
+                warn(
+                    f"link lost: no frame from {w.name} at {endpoint} for {silent:.1f} s; "
+                    f"braking and retrying for {left:.0f} s"
+                )
+
             loop = ControlLoop(
                 driver,
                 controller,
                 hook=hook,
                 lockstep=lockstep,
-                silence_limit=5.0 if w.kind == "sim" else None,
+                silence_limit=SILENCE_LIMIT_S if sim_kind else None,
+                reconnect_s=o.reconnect_s,
+                on_lost=lost,
             )
             try:
                 loop.run(first_frame=first, max_seconds=max_s, stop=stop)
@@ -297,6 +316,8 @@ def run_job(
                                                               "reconnects", "stale_events")
         }  # fmt: skip
     data["timing"] = stats.summary()
+    if driver is not None:
+        data["link"]["lost"] = stats.links_lost
     data.update(_results(hook))
     data["seconds"] = time.monotonic() - t_job
     if o.record:
@@ -321,6 +342,8 @@ def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -
     }
     rec = Recorder(path, meta)
     rec.record("welcome", P.to_wire(driver.welcome, driver.version))
+    if driver.last_frame_wire is not None:  # the first frame came before the recorder
+        rec.record("frame", driver.last_frame_wire)
     return rec
 
 
@@ -329,6 +352,7 @@ def _results(hook: Any) -> dict[str, Any]:
         res = hook.results
         out = score([r["outcome"] for r in res], [r["time"] for r in res])
         out["episodes_planned"] = len(hook.starts)
+        out["episodes_redone"] = hook.abandoned
         out["usage"] = usage_summary(res)
         out["episode_results"] = [{k: v for k, v in r.items() if k != "_names"} for r in res]
         return out

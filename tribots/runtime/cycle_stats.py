@@ -59,6 +59,9 @@ class CycleStats:
         """Frames the episode hook did not hand on (an ended episode's, between episodes)."""
         self.stale_cycles = 0
         self.brakes = 0
+        self.links_lost = 0
+        """Times the robot side fell silent past the silence limit (and the loop went on
+        braking and waiting for it)."""
         self.wall_s = 0.0
 
     def add_cycle(
@@ -93,6 +96,7 @@ class CycleStats:
             "skipped_frames",
             "stale_cycles",
             "brakes",
+            "links_lost",
             "wall_s",
         ):
             setattr(self, name, getattr(self, name) + getattr(other, name))
@@ -112,6 +116,7 @@ class CycleStats:
             "cycles_without_frame": self.no_frame,
             "frames_not_acted_on": self.skipped_frames,
             "stale_cycles": self.stale_cycles,
+            "links_lost": self.links_lost,
             "compute_ms": percentiles_ms(self.compute),
             "compute_cpu_ms": percentiles_ms(self.compute_cpu),
             "harness_ms": percentiles_ms(self.harness),

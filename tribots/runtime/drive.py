@@ -51,6 +51,9 @@ class CommandCounter:
     def idle(self) -> None:
         """Nothing to print between cycles."""
 
+    def abandon(self) -> None:
+        """A lost link cuts no episode of a drive short: nothing to run again."""
+
 
 @dataclass
 class DriveReport:

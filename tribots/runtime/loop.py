@@ -12,6 +12,9 @@ One cycle, in this order (``docs/protocol.md`` for the link, ``DESIGN.md`` for t
    sent (``controller.issued``, counted as world-model time).
 
 While the link is stale the behaviours do not run: a brake goes out once a cycle instead.
+A peer silent past ``silence_limit`` is *lost*: the loop says so once (``on_lost``), tells the
+episode hook (its episode is cut short: ``abandon``), and goes on braking for ``reconnect_s``
+more before it gives up (:class:`LinkError`); a peer back in time has its phase locked again.
 
 **Real time**: cycle k starts at the absolute deadline ``t_k = t0 + k * period`` (no drift:
 nothing is added up from sleeps). A cycle that ends after the next deadline is an *overrun*:
@@ -56,8 +59,13 @@ LOCKSTEP_TIMEOUT_S = 0.5
 """Longest wait for the answer to a command in lockstep, per cycle."""
 
 SILENCE_LIMIT_S = 5.0
-"""A simulator that answers nothing for this long is given up on (a robot is not: the link
-reconnects by itself)."""
+"""A simulator that answers nothing for this long is lost: the loop says so and waits
+``reconnect_s`` more for it (a robot is waited for without end: the link reconnects by
+itself)."""
+
+RECONNECT_S = 30.0
+"""How long a lost simulator is waited for by default (a restarted ``tribots sim serve``
+takes 7-10 s to load its kernels and serve again)."""
 
 IDLE_MIN_S = 0.01
 """Idle work (collection, preparing the next episode, printing) only with this much time
@@ -111,6 +119,10 @@ class EpisodeHook(Protocol):
         """Work for the time between cycles (printing)."""
         ...
 
+    def abandon(self) -> None:
+        """The link was lost: the episode under way is cut short (run it again)."""
+        ...
+
 
 class ControlLoop:
     """Runs cycles (module docstring) of ``controller`` on ``link`` until told to stop.
@@ -133,6 +145,8 @@ class ControlLoop:
         gc_every: int = 25,
         manage_gc: bool = True,
         silence_limit: float | None = SILENCE_LIMIT_S,
+        reconnect_s: float = 0.0,
+        on_lost: Callable[[float, float], None] | None = None,
         probe: bool = False,
     ) -> None:
         self.link = link
@@ -147,6 +161,9 @@ class ControlLoop:
         self.gc_every = gc_every
         self.manage_gc = manage_gc
         self.silence_limit = silence_limit
+        self.reconnect_s = reconnect_s
+        self.on_lost = on_lost
+        """Called once per lost link with (silent for, seconds it will still be waited for)."""
         self.probe = probe
         self.stats = CycleStats(period, lockstep)
         self.probe_stats = CycleStats(period)
@@ -159,6 +176,8 @@ class ControlLoop:
         self._last_brake = -math.inf
         self._prev_wake: tuple[int, float] | None = None
         self._silent_since: float | None = None
+        self._lost = False
+        self._relock = False
 
     # ------------------------------------------------------------------ one cycle
 
@@ -216,14 +235,29 @@ class ControlLoop:
         return True
 
     def _check_silence(self, now: float, answered: bool) -> None:
-        """A peer that has sent no frame for ``silence_limit`` is given up on."""
+        """A peer silent past ``silence_limit`` is lost (said once, its episode abandoned); past
+        ``silence_limit + reconnect_s`` it is given up on."""
         if answered or self.silence_limit is None:
             self._silent_since = None
+            if answered and self._lost:  # back: find the new peer's phase again
+                self._lost = False
+                self._relock = not self.lockstep
             return
         if self._silent_since is None:
             self._silent_since = now
-        elif now - self._silent_since > self.silence_limit:
-            raise LinkError(f"no frame from the robot side for {self.silence_limit:g} s")
+            return
+        silent = now - self._silent_since
+        give_up = self.silence_limit + self.reconnect_s
+        if silent > give_up:
+            more = f" (waited {self.reconnect_s:g} s for it to come back)" if self._lost else ""
+            raise LinkError(f"no frame from the robot side for {give_up:g} s{more}")
+        if silent > self.silence_limit and not self._lost:
+            self._lost = True
+            self.stats.links_lost += 1
+            if self.hook is not None:
+                self.hook.abandon()
+            if self.on_lost is not None:
+                self.on_lost(silent, give_up - silent)
 
     # ------------------------------------------------------------------ the loop
 
@@ -266,15 +300,11 @@ class ControlLoop:
             self.cycle(first, timed=False)
             n += 1
         if not self.lockstep and not self._done(stop):
-            frame = self._wait_for_frame(min(t_end, clock() + LOCK_TIMEOUT_S), stop)
-            if frame is None:
+            if not self._lock_phase(t_end, stop):
                 if self._done(stop):
                     return
                 raise LinkError(f"no frame from the robot side within {LOCK_TIMEOUT_S:g} s")
-            t_arrival = clock()
-            self.cycle(frame, timed=False)
             n += 1
-            self.deadlines = Deadlines(self.period, t_arrival + self.period + self.phase_margin)
         while n < max_cycles and not self._done(stop) and clock() < t_end:
             dl = self.deadlines
             if dl is not None:
@@ -299,6 +329,20 @@ class ControlLoop:
                     self._probe(dl)
             else:
                 self._idle(n)
+            if self._relock and not self._done(stop):
+                self._relock = False
+                n += self._lock_phase(t_end, stop)
+
+    def _lock_phase(self, t_end: float, stop: Callable[[], bool]) -> bool:
+        """Wait for a frame, answer it (untimed) and put the deadlines after its arrival."""
+        frame = self._wait_for_frame(min(t_end, self.clock() + LOCK_TIMEOUT_S), stop)
+        if frame is None:
+            return False
+        t_arrival = self.clock()
+        self.cycle(frame, timed=False)
+        self.deadlines = Deadlines(self.period, t_arrival + self.period + self.phase_margin)
+        self._prev_wake = None  # the new phase's first period is not a regular one
+        return True
 
     def _probe(self, dl: Deadlines) -> None:
         t = dl.next - 0.5 * self.period
