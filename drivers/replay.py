@@ -5,8 +5,10 @@ step; each replayed command is compared with the command recorded in answer to t
 (the ``cmd`` record whose ``frame_seq`` is that frame's ``seq``). Commands sent while the link
 was stale (``frame_seq`` -1, a brake) answer no frame: they are counted, not compared, because
 the behaviours do not run then. A frame no command answered is reported as a difference, except
-the log's last frame (the log may end between a frame and its command) and a frame followed
-by a ``reset`` or ``welcome`` before any command (the controller ended the episode instead).
+the log's last frame (the log may end between a frame and its command), a frame followed
+by a ``reset`` or ``welcome`` before any command (the controller ended the episode instead),
+and a frame followed by a stale brake (the link went stale before the loop acted on it: the
+first frame, received while the run was still setting up, can be one).
 
 After a ``reset`` the controller waits for its new episode: frames still of an older one
 (sim-only ``episode.reset_seq`` not the reset's ``seq``) are neither fed to the step nor
@@ -133,6 +135,7 @@ def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
                 c = _command(m)
                 if c.frame_seq < 0:
                     rep.stale_commands += 1
+                    pending = None  # the loop braked instead of acting on that frame
                 elif pending is not None and c.frame_seq == pending[0]:
                     rep.compared += 1
                     d = command_delta(c.cmd, pending[1])

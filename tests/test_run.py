@@ -350,3 +350,63 @@ def test_truth_at_command_time_is_the_state_when_the_command_acts():
             assert (w.robot.x, w.robot.y, w.robot.vx, w.ball.x) == pytest.approx(
                 (a.robot.x, a.robot.y, a.robot.vx, a.ball.x), abs=1e-12
             )
+
+
+# ---------------------------------------------------------------- a simulator killed mid-run
+
+
+def test_run_survives_a_killed_and_restarted_simulator(tmp_path, capsys):
+    """SIGKILL of ``tribots sim serve`` in the second episode, restarted on the same endpoint
+    once the run has said the link is lost: the run brakes, says so once, waits, redoes the
+    cut episode and ends with all of them. Every wait is for an event, with a long timeout."""
+    n = 4
+    log = tmp_path / "run.log"
+    argv = sim_serve_argv("tcp://127.0.0.1:*", mode="realtime")
+    sims = [Peer(argv, ready_timeout=120)]
+    try:
+        endpoint = sims[0].endpoint
+        p = _start_run("--backend", endpoint, "--episodes", str(n), "--json", "--no-plots",
+                       "--record", str(log), "--reconnect-seconds", "120")  # fmt: skip
+        lines: list[str] = []
+        first, lost = threading.Event(), threading.Event()
+
+        def read() -> None:
+            for line in p.stderr:
+                lines.append(line)
+                if f"1/{n}  " in line:
+                    first.set()
+                if line.startswith("link lost"):
+                    lost.set()
+
+        th = threading.Thread(target=read, daemon=True)
+        th.start()
+        try:
+            assert first.wait(120), "".join(lines)  # episode 2 has just begun
+            sims[0].kill()
+            assert lost.wait(120), "".join(lines)  # said once the silence limit passed
+            sims.append(Peer(sim_serve_argv(endpoint, mode="realtime"), ready_timeout=120))
+            out, _ = p.communicate(timeout=300)
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(10)
+        th.join(5)
+    finally:
+        for s in sims:
+            s.stop()
+    err = "".join(lines)
+    assert p.returncode == 0, err
+    d = json.loads(out)
+    assert d["episodes"] == n and [e["index"] for e in d["episode_results"]] == list(range(n))
+    assert d["episodes_redone"] == 1 and d["link"]["lost"] == 1
+    assert err.count("link lost") == 1 and "retrying for" in err and "Traceback" not in err
+    assert any("said bye" in line for line in sims[1].lines)  # the new simulator saw the end
+    # every frame the link delivered is in the log, and the log replays without differences
+    kinds = [r["k"] for r in read_log(log).records]
+    assert kinds.count("frame") + kinds.count("frame_skipped") == (
+        d["link"]["frames"] + d["link"]["superseded"]
+    )
+    assert kinds.count("welcome") >= 2
+    assert main(["replay", str(log), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["differ"] == 0 and rep["compared"] > 50

@@ -58,10 +58,10 @@ LOCK_TIMEOUT_S = 1.0
 LOCKSTEP_TIMEOUT_S = 0.5
 """Longest wait for the answer to a command in lockstep, per cycle."""
 
-SILENCE_LIMIT_S = 5.0
-"""A simulator that answers nothing for this long is lost: the loop says so and waits
-``reconnect_s`` more for it (a robot is waited for without end: the link reconnects by
-itself)."""
+SILENCE_LIMIT_S = 2.0
+"""A simulator that answers nothing for this long is lost (the driver rebuilds its socket
+then too): the loop says so, its episode is cut, and it is waited for ``reconnect_s`` more
+(a robot is waited for without end: the link reconnects by itself)."""
 
 RECONNECT_S = 30.0
 """How long a lost simulator is waited for by default (a restarted ``tribots sim serve``
