@@ -9,21 +9,24 @@ import subprocess
 import sys
 import threading
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 
 class Peer:
-    """A child process that serves an endpoint; its stderr is kept (the last 200 lines)."""
+    """A child process that serves an endpoint; its stderr is kept (the last 200 lines), and
+    each line also goes to ``on_line`` if given (a soak reads every watchdog stop)."""
 
     def __init__(
         self,
         argv: Sequence[str],
         ready_timeout: float = 60.0,
         popen_kwargs: Mapping[str, Any] | None = None,
+        on_line: Callable[[str], None] | None = None,
     ) -> None:
         self.argv = list(argv)
         self.lines: deque[str] = deque(maxlen=200)
+        self.on_line = on_line
         self.proc = subprocess.Popen(
             self.argv,
             stdin=subprocess.DEVNULL,
@@ -47,6 +50,8 @@ class Peer:
         for line in self.proc.stderr:
             line = line.rstrip("\n")
             self.lines.append(line)
+            if self.on_line is not None:
+                self.on_line(line)
             if line.startswith("serving on "):
                 self._ready.put(line[len("serving on ") :].strip())
         self._ready.put(None)  # the process closed its stderr: it ended

@@ -35,6 +35,7 @@ COMMANDS = (
     "behaviours",
     "scenario",
     "sweep",
+    "soak",
 )
 """The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
 
