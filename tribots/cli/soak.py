@@ -72,8 +72,9 @@ def summary_text(d: dict) -> str:
         f"p99 {ms['p99']:.0f} ms, max {ms['max']:.0f} ms (target p99 <= "
         f"{d['targets']['motor_stop_ms_p99']:.0f} ms)",
         f"frames delivered {d['frames_delivered']}, in the log {d['frames_logged']} "
-        f"({d['frames_lost']} lost); {d['reconnects']} reconnects, {d['links_lost']} links lost, "
-        f"{d['watchdog_stops']} watchdog stops",
+        f"({d['frames_lost']} lost); {d['reconnects']} sessions opened again "
+        f"({d['restarted_sims_rejoined']} to a restarted simulator), {d['links_lost']} links "
+        f"lost, {d['watchdog_stops']} watchdog stops",
         f"crashes: {d['crashes']}" + "".join(f"\n  {c}" for c in d["crash_notes"]),
         "PASSED" if d["passed"] else "FAILED: a target was missed",
     ]

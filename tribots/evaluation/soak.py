@@ -104,15 +104,22 @@ def _episode_done(line: str) -> bool:
     return _EPISODE.match(line) is not None
 
 
+def _episodes(o: SoakOptions) -> int:
+    """Enough episodes for the soak (one lasts at most 3 s, faults add a minute or so), and
+    few enough that the simulator draws the set well within its watchdog's 100 ms."""
+    from drivers.protocol import CASE_COUNT_MAX
+
+    return min(CASE_COUNT_MAX, int(o.seconds / 0.5) + 200)
+
+
 class _Stack:
     """The simulator and the controller processes of one soak, and their stderr."""
 
-    def __init__(self, o: SoakOptions, folder: Path, say: Callable[[str], None]) -> None:
+    def __init__(self, o: SoakOptions, folder: Path) -> None:
         from drivers.process import Peer, sim_serve_argv
-        from drivers.protocol import CASE_COUNT_MAX
         from drivers.security import generate_keys
 
-        self.o, self.say = o, say
+        self.o = o
         self.keys = folder / "keys"
         generate_keys(self.keys, force=True)
         self.log = folder / "soak.log"
@@ -125,7 +132,7 @@ class _Stack:
         self.endpoint = self.sim.endpoint
         argv = [sys.executable, "-m", "tribots.cli", "run", "--backend", self.endpoint,
                 "--curve", str(self.keys), "--preset", o.preset, "--seed", str(o.seed),
-                "--episodes", str(CASE_COUNT_MAX), "--json", "--no-plots",
+                "--episodes", str(_episodes(o)), "--json", "--no-plots",
                 "--record", str(self.log),
                 "--reconnect-seconds", str(RECOVER_TIMEOUT_S)]  # fmt: skip
         self.run = subprocess.Popen(
@@ -257,7 +264,7 @@ def soak(o: SoakOptions, say: Callable[[str], None] = print) -> dict[str, Any]:
     rc: int | None = None
     out = ""
     try:
-        st = _Stack(o, folder, say)
+        st = _Stack(o, folder)
         say(f"soak: simulator on {st.endpoint} (pid {st.sim.proc.pid}), controller pid "
             f"{st.run.pid}; waiting for the first episode")  # fmt: skip
         if not st.run_lines.wait(_episode_done, 0.0, START_TIMEOUT_S):
@@ -314,9 +321,14 @@ def _report(o: SoakOptions, st: _Stack, faults: list[dict], rc: int | None, out:
     link = run.get("link") or {}
     delivered = int(link.get("frames", 0)) + int(link.get("superseded", 0))
     kinds: dict[str, int] = {}
+    restarts, last_seq = 0, -1
     if st.log.exists():
         for r in read_log(st.log).records:
             kinds[r["k"]] = kinds.get(r["k"], 0) + 1
+            if r["k"] in ("frame", "frame_skipped"):  # seq starts again: a new robot side
+                seq = r["m"].get("seq", 0)
+                restarts += seq < last_seq
+                last_seq = seq
     logged = kinds.get("frame", 0) + kinds.get("frame_skipped", 0)
     stops = [r["motor_stop_ms"] for r in faults if r.get("motor_stop_ms") is not None]
     stop_ms = percentiles_ms([s / 1e3 for s in stops])
@@ -340,6 +352,7 @@ def _report(o: SoakOptions, st: _Stack, faults: list[dict], rc: int | None, out:
         "frames_logged": logged,
         "frames_lost": delivered - logged,
         "reconnects": max(0, kinds.get("welcome", 0) - 1),
+        "restarted_sims_rejoined": restarts,
         "links_lost": link.get("lost", 0),
         "watchdog_stops": sum(bool(_WATCHDOG.search(s)) for s in st.sim_lines.since(0.0)),
         "crashes": len(crashes),
