@@ -352,7 +352,7 @@ def test_a_peer_back_after_the_deadline_is_given_up_on_at_the_deadline():
 
 
 def test_no_reconnect_time_gives_up_at_the_silence_limit_as_before():
-    loop, link, hook, said, clock = lost_loop([(0.0, 1e9)], silence_limit=5.0)
+    loop, link, hook, said, clock = lost_loop([(0.0, 1e9)], silence_limit=5.0, reconnect_s=0.0)
     loop.cycle()
     clock.t += 5.0
     loop.cycle()
@@ -360,3 +360,13 @@ def test_no_reconnect_time_gives_up_at_the_silence_limit_as_before():
     with pytest.raises(LinkError, match="for 5 s$"):
         loop.cycle()
     assert said == []
+
+
+def test_a_controller_replaced_by_another_is_not_kept_waiting():
+    loop, link, hook, said, clock = lost_loop([(0.0, 1e9)], silence_limit=2.0)
+    link.replaced = True  # the robot side said another controller took over
+    loop.cycle()
+    clock.t += 2.0 + EPS
+    with pytest.raises(LinkError, match="took over"):
+        loop.cycle()
+    assert said == [] and hook.abandoned == 0

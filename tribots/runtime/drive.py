@@ -96,6 +96,7 @@ def drive(
                 hook=hook,
                 lockstep=w.mode == "lockstep",
                 silence_limit=SIM_SILENCE_LIMIT_S if w.kind == "sim" else None,
+                reconnect_s=0.0,
             )
             stats = loop.run(
                 first_frame=first, max_seconds=max(0.0, t_end - time.monotonic()), stop=stop

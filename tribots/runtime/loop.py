@@ -145,7 +145,7 @@ class ControlLoop:
         gc_every: int = 25,
         manage_gc: bool = True,
         silence_limit: float | None = SILENCE_LIMIT_S,
-        reconnect_s: float = 0.0,
+        reconnect_s: float = RECONNECT_S,
         on_lost: Callable[[float, float], None] | None = None,
         probe: bool = False,
     ) -> None:
@@ -252,6 +252,8 @@ class ControlLoop:
             more = f" (waited {self.reconnect_s:g} s for it to come back)" if self._lost else ""
             raise LinkError(f"no frame from the robot side for {give_up:g} s{more}")
         if silent > self.silence_limit and not self._lost:
+            if getattr(self.link, "replaced", False):  # not lost: taken, and not coming back
+                raise LinkError("another controller took over the robot side")
             self._lost = True
             self.stats.links_lost += 1
             if self.hook is not None:
