@@ -16,7 +16,8 @@ processes so that the faults are real:
 
 A fault is *recovered from* when the run finishes an episode after it (and, after a pause,
 the simulator's motors run again on a command). Faults come one after another, with
-``gap_s`` of plain running between, until ``seconds`` have passed and each has come once. At
+``gap_s`` of plain running between, each once and then in rounds (``ROUND``: the pause three
+times a round, for more samples of the latency), until ``seconds`` have passed. At
 the end the run is stopped as by Ctrl-C, its JSON read, and the log read back: every frame the
 link delivered (handed to the controller or superseded) must be in it.
 """
@@ -39,6 +40,9 @@ from tribots.runtime.cycle_stats import percentiles_ms
 __all__ = ["FAULTS", "TARGETS", "SoakOptions", "soak"]
 
 FAULTS = ("sim_restart", "controller_pause", "flood", "takeover")
+ROUND = ("sim_restart", "controller_pause", "flood", "controller_pause", "takeover",
+         "controller_pause")  # fmt: skip
+"""One round of faults: the pause three times, for more samples of the motor-stop latency."""
 PAUSE_S = 0.3
 """How long the controller is stopped."""
 RECOVER_TIMEOUT_S = 120.0
@@ -275,7 +279,7 @@ def soak(o: SoakOptions, say: Callable[[str], None] = print) -> dict[str, Any]:
             if st.run.poll() is not None:
                 break
             time.sleep(o.gap_s)
-            name = FAULTS[k % len(FAULTS)]
+            name = ROUND[k % len(ROUND)] if k >= len(FAULTS) else FAULTS[k]
             t = time.monotonic() - t0
             r = {"fault": name, "t": t, **INJECT[name](st)}
             faults.append(r)
