@@ -5,7 +5,15 @@ flood of bad bytes, a stranger's takeover attempt; and what they did to the run.
 import argparse
 import sys
 
-from tribots.cli.common import SEED_MAX, add_command, bounded, emit, preset_arg, preset_names
+from tribots.cli.common import (
+    SEED_MAX,
+    UsageError,
+    add_command,
+    bounded,
+    emit,
+    preset_arg,
+    preset_names,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,8 +64,13 @@ def run(args: argparse.Namespace) -> int:
         print(line, file=out, flush=True)
 
     o = SoakOptions(args.minutes * 60.0, args.gap, args.preset, args.seed, args.record)
-    data = soak(o, say=say)
+    try:
+        data = soak(o, say=say)
+    except RuntimeError as e:  # the stack did not come up (no first episode, a peer failed)
+        raise UsageError(str(e)) from None
     emit(args, data, summary_text(data))
+    if data["interrupted"]:
+        return 130
     return 0 if data["passed"] else 1
 
 
@@ -76,7 +89,9 @@ def summary_text(d: dict) -> str:
         f"({d['restarted_sims_rejoined']} to a restarted simulator), {d['links_lost']} links "
         f"lost, {d['watchdog_stops']} watchdog stops",
         f"crashes: {d['crashes']}" + "".join(f"\n  {c}" for c in d["crash_notes"]),
-        "PASSED" if d["passed"] else "FAILED: a target was missed",
+        "interrupted (Ctrl-C): the run was stopped cleanly"
+        if d["interrupted"]
+        else ("PASSED" if d["passed"] else "FAILED: a target was missed"),
     ]
     if d.get("folder"):
         lines.append(f"keys and the link log in {d['folder']}")

@@ -143,18 +143,32 @@ class _Stack:
             argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True, start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )  # fmt: skip
-        self._reader = threading.Thread(target=self._read_run, daemon=True)
-        self._reader.start()
+        self._out: list[str] = []
+        self._readers = [
+            threading.Thread(target=self._read_run, daemon=True),
+            threading.Thread(target=self._read_out, daemon=True),  # a long run's JSON is big
+        ]
+        for th in self._readers:
+            th.start()
 
     def _start_sim(self, endpoint: str) -> Any:
         extra = ["--curve", str(self.keys), "--seed", str(self.o.seed)]
         argv = self._argv(endpoint, preset=self.o.preset, mode="realtime", extra=extra)
-        return self._peer(argv, ready_timeout=RECOVER_TIMEOUT_S, on_line=self.sim_lines.add)
+        return self._peer(
+            argv,
+            ready_timeout=RECOVER_TIMEOUT_S,
+            popen_kwargs={"process_group": 0},  # a Ctrl-C in the terminal is for the soak
+            on_line=self.sim_lines.add,
+        )
 
     def _read_run(self) -> None:
         assert self.run.stderr is not None
         for line in self.run.stderr:
             self.run_lines.add(line.rstrip("\n"))
+
+    def _read_out(self) -> None:
+        assert self.run.stdout is not None
+        self._out.append(self.run.stdout.read())
 
     def restart_sim(self) -> None:
         if self.sim.proc.poll() is not None:
@@ -164,20 +178,20 @@ class _Stack:
 
     def finish(self) -> tuple[int | None, str]:
         """Stop the run as Ctrl-C does, then the simulator; (run's exit code, its stdout)."""
-        out = ""
         try:
             if self.run.poll() is None:
                 self.run.send_signal(signal.SIGINT)
-            out, _ = self.run.communicate(timeout=60)
+            self.run.wait(timeout=60)
         except subprocess.TimeoutExpired:
             self.run.kill()
-            self.run.communicate(timeout=10)
+            self.run.wait(timeout=10)
         finally:
-            self._reader.join(5)
+            for th in self._readers:
+                th.join(10)
             if self.sim.proc.poll() is not None:
                 self.sim_crashes += 1
             self.sim.stop()
-        return self.run.returncode, out or ""
+        return self.run.returncode, "".join(self._out)
 
     def kill(self) -> None:
         for p in (self.run, self.sim.proc):
@@ -265,36 +279,45 @@ def soak(o: SoakOptions, say: Callable[[str], None] = print) -> dict[str, Any]:
         folder = Path(tmp.name)
     faults: list[dict[str, Any]] = []
     st: _Stack | None = None
-    rc: int | None = None
-    out = ""
+    interrupted = False
     try:
         st = _Stack(o, folder)
         say(f"soak: simulator on {st.endpoint} (pid {st.sim.proc.pid}), controller pid "
             f"{st.run.pid}; waiting for the first episode")  # fmt: skip
         if not st.run_lines.wait(_episode_done, 0.0, START_TIMEOUT_S):
             raise RuntimeError("the run finished no episode: " + st.run_lines.text()[-500:])
-        t0 = time.monotonic()
-        k = 0
-        while k < len(FAULTS) or time.monotonic() - t0 < o.seconds:
-            if st.run.poll() is not None:
-                break
-            time.sleep(o.gap_s)
-            name = ROUND[k % len(ROUND)] if k >= len(FAULTS) else FAULTS[k]
-            t = time.monotonic() - t0
-            r = {"fault": name, "t": t, **INJECT[name](st)}
-            faults.append(r)
-            say(_fault_line(r))
-            k += 1
+        try:
+            _inject(o, st, faults, say)
+        except KeyboardInterrupt:  # Ctrl-C: stop injecting, end the run cleanly, report
+            interrupted = True
         rc, out = st.finish()
     except BaseException:
         if st is not None:
             st.kill()
         raise
     data = _report(o, st, faults, rc, out, time.monotonic() - t_start)
+    data["interrupted"] = interrupted
+    data["passed"] = data["passed"] and not interrupted
     data["folder"] = None if tmp is not None else str(folder)
     if tmp is not None:
         tmp.cleanup()
     return data
+
+
+def _inject(o: SoakOptions, st: _Stack, faults: list[dict[str, Any]],
+            say: Callable[[str], None]) -> None:  # fmt: skip
+    """Faults in turn (each once, then rounds) until ``o.seconds`` have passed."""
+    t0 = time.monotonic()
+    k = 0
+    while k < len(FAULTS) or time.monotonic() - t0 < o.seconds:
+        if st.run.poll() is not None:
+            return
+        time.sleep(o.gap_s)
+        name = ROUND[k % len(ROUND)] if k >= len(FAULTS) else FAULTS[k]
+        r = {"fault": name, "t": time.monotonic() - t0, **INJECT[name](st)}
+        faults.append(r)
+        say(_fault_line(r))
+        k += 1
 
 
 def _fault_line(r: dict[str, Any]) -> str:
