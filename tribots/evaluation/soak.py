@@ -313,7 +313,7 @@ def _inject(o: SoakOptions, st: _Stack, faults: list[dict[str, Any]],
         if st.run.poll() is not None:
             return
         time.sleep(o.gap_s)
-        name = ROUND[k % len(ROUND)] if k >= len(FAULTS) else FAULTS[k]
+        name = FAULTS[k] if k < len(FAULTS) else ROUND[(k - len(FAULTS)) % len(ROUND)]
         r = {"fault": name, "t": time.monotonic() - t0, **INJECT[name](st)}
         faults.append(r)
         say(_fault_line(r))
