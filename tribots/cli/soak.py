@@ -50,7 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--record",
         metavar="DIR",
-        help="keep the keys and the link log (soak.log) in DIR (default: a temporary folder)",
+        help="keep the keys, the link log (soak.log) and the processes' stderr in DIR "
+        "(default: a temporary folder)",
     )
 
 
@@ -87,12 +88,13 @@ def summary_text(d: dict) -> str:
         f"frames delivered {d['frames_delivered']}, in the log {d['frames_logged']} "
         f"({d['frames_lost']} lost); {d['reconnects']} sessions opened again "
         f"({d['restarted_sims_rejoined']} to a restarted simulator), {d['links_lost']} links "
-        f"lost, {d['watchdog_stops']} watchdog stops",
+        f"lost, {d['watchdog_stops']} watchdog stops ({d['watchdog_stops'] - ms['n']} with no "
+        f"stopped controller behind them)",
         f"crashes: {d['crashes']}" + "".join(f"\n  {c}" for c in d["crash_notes"]),
         "interrupted (Ctrl-C): the run was stopped cleanly"
         if d["interrupted"]
         else ("PASSED" if d["passed"] else "FAILED: a target was missed"),
     ]
     if d.get("folder"):
-        lines.append(f"keys and the link log in {d['folder']}")
+        lines.append(f"keys, the link log and the processes' stderr in {d['folder']}")
     return "\n".join(lines)

@@ -51,6 +51,10 @@ START_TIMEOUT_S = 180.0
 """Longest wait for the first episode (the controller may compile its kernels)."""
 TARGETS = {"crashes": 0, "frames_lost": 0, "motor_stop_ms_p99": 150.0}
 
+_TIMING = ("cycles", "overruns", "cycles_without_frame", "stale_cycles", "links_lost")
+"""The run's own counters the soak passes on (a watchdog stop with no fault behind it is
+often a cycle or two without a new frame, or a stall of the machine)."""
+
 _EPISODE = re.compile(r"^\s*(\d+)/\d+\s{2}")
 _WATCHDOG = re.compile(r"watchdog: no valid command for (\d+) ms")
 
@@ -63,7 +67,8 @@ class SoakOptions:
     preset: str = "lattice"
     seed: int = 2006
     record: str | None = None
-    """Folder for the keys and the log (default: a temporary one, removed at the end)."""
+    """Folder for the keys, the log and the processes' stderr (default: a temporary one,
+    removed at the end)."""
 
 
 class _Lines:
@@ -296,6 +301,9 @@ def soak(o: SoakOptions, say: Callable[[str], None] = print) -> dict[str, Any]:
             st.kill()
         raise
     data = _report(o, st, faults, rc, out, time.monotonic() - t_start)
+    if tmp is None:  # what the processes said, beside their log
+        (folder / "sim.stderr").write_text(st.sim_lines.text() + "\n")
+        (folder / "run.stderr").write_text(st.run_lines.text() + "\n")
     data["interrupted"] = interrupted
     data["passed"] = data["passed"] and not interrupted
     data["folder"] = None if tmp is not None else str(folder)
@@ -382,6 +390,7 @@ def _report(o: SoakOptions, st: _Stack, faults: list[dict], rc: int | None, out:
         "restarted_sims_rejoined": restarts,
         "links_lost": link.get("lost", 0),
         "watchdog_stops": sum(bool(_WATCHDOG.search(s)) for s in st.sim_lines.since(0.0)),
+        "run_timing": {k: (run.get("timing") or {}).get(k) for k in _TIMING},
         "crashes": len(crashes),
         "crash_notes": crashes,
         "run_exit_code": rc,
