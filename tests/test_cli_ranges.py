@@ -59,6 +59,13 @@ def test_the_command_line_refuses_out_of_range_values_before_starting(argv, caps
         (["run", "--lockstep", "--episodes", "10000000000000"], "--episodes"),
         (["run", "--lockstep", "--episodes", "50001"], "--episodes"),
         (["run", "--seconds", "nan"], "--seconds"),
+        (["run", "--reconnect-seconds", "-1"], "--reconnect-seconds"),
+        (["run", "--reconnect-seconds", "3601"], "--reconnect-seconds"),
+        (["run", "--reconnect-seconds", "nan"], "--reconnect-seconds"),
+        (["soak", "--minutes", "-1"], "--minutes"),
+        (["soak", "--minutes", "inf"], "--minutes"),
+        (["soak", "--gap", "-0.1"], "--gap"),
+        (["soak", "--seed", "-1"], "--seed"),
         (["drive", "tcp://127.0.0.1:5999", "--cycles", "0"], "--cycles"),
         (["replay", "x.log", "--tol", "-1"], "--tol"),
         (["conformance", "tcp://127.0.0.1:5999", "--timeout", "0"], "--timeout"),
@@ -90,6 +97,8 @@ def test_the_largest_allowed_counts_are_taken_by_the_parser() -> None:
         EVAL_CASES_MAX
     )
     assert p.parse_args(["run", "--episodes", str(CASE_COUNT_MAX)]).episodes == CASE_COUNT_MAX
+    assert p.parse_args(["run", "--reconnect-seconds", "0"]).reconnect_seconds == 0.0
+    assert p.parse_args(["run"]).reconnect_seconds == 30.0
 
 
 def test_recording_into_a_missing_folder_is_refused_before_any_work(tmp_path, capsys) -> None:
