@@ -392,6 +392,39 @@ def test_a_frame_waiting_when_a_welcome_arrives_is_still_in_the_log(fake, tmp_pa
     assert stats["frames"] == 1 and stats["superseded"] == 1
 
 
+def test_a_frame_waiting_when_the_driver_closes_is_still_in_the_log(fake, tmp_path):
+    """A frame received but not yet handed out when the run ends is recorded as skipped."""
+    path = tmp_path / "run.log"
+    d = Driver(fake.endpoint, recorder=Recorder(path, {"controller": "test"})).open()
+    try:
+        fake.accept(d)
+        assert d.wait_frame(0.05) is None
+        fake.send(fake.frame(1))
+        end = time.monotonic() + T
+        while d._pending is None and time.monotonic() < end:  # received, not handed out
+            d.sock.poll(10)
+            d._drain()
+    finally:
+        d.close()
+    kinds = [(r["k"], r["m"].get("seq")) for r in read_log(path).records]
+    assert ("frame_skipped", 1) in kinds and d.stats()["superseded"] == 1
+
+
+def test_replay_compares_nothing_for_a_frame_the_loop_braked_on(tmp_path):
+    """The first frame of a run can reach a loop whose link is stale by then: the loop brakes
+    (frame_seq -1) instead of acting on it; that is no difference of the controller."""
+    path = tmp_path / "run.log"
+    frames = [SensorFrame(k, 0.04 * k, (0, 0, 0), (0, 0, 0), (2.0, 1.0)) for k in (0, 1)]
+    sent = [(DriveCommand.stop(), -1), (DriveAtBall()(frames[1]), 1)]
+    with Recorder(path, {"controller": "drivers.steps:DriveAtBall"}) as rec:
+        for k, (f, (cmd, answers)) in enumerate(zip(frames, sent, strict=True)):
+            rec.record("frame", P.to_wire(P.Frame(f)))
+            rec.record("cmd", P.to_wire(P.Command(k + 1, cmd, answers, 0.0)))
+    rep = replay(str(path), DriveAtBall())
+    assert rep.frames == 2 and rep.stale_commands == 1 and rep.compared == 1
+    assert rep.differences == []
+
+
 def test_record_over_the_link_and_replay(tmp_path):
     from sim.presets import get_preset
     from tribots.evaluation.sim_server import SimBackend

@@ -14,7 +14,7 @@ processes so that the faults are real:
 - ``takeover``: a stranger with a key the simulator never authorised says hello
   (:func:`tribots.evaluation.faults.takeover_attempt`): CurveZMQ is what keeps it out.
 
-A fault is *recovered from* when the run finishes an episode after it (and, after a pause,
+A fault is *recovered from* when the run finishes two episodes after it (and, after a pause,
 the simulator's motors run again on a command). Faults come one after another, with
 ``gap_s`` of plain running between, each once and then in rounds (``ROUND``: the pause three
 times a round, for more samples of the latency), until ``seconds`` have passed. At
