@@ -50,7 +50,10 @@ class Driver:
         heartbeat_s: float = P.HEARTBEAT_S,
         rebuild_after: float = 2.0,
         recorder=None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        self.clock = clock
+        """The driver's time source (a test passes a fake one to check the staleness limit)."""
         self.endpoint = check_connect_endpoint(endpoint)
         self.curve = curve
         self.name = name
@@ -77,7 +80,7 @@ class Driver:
         self._last_rx = -1e9
         self._last_tx = -1e9
         self._last_hello = -1e9
-        self._stale_since: float | None = time.monotonic()
+        self._stale_since: float | None = clock()
         self._was_stale = True
         self._pending: P.Frame | None = None
         self._pending_wire: dict | None = None
@@ -91,7 +94,7 @@ class Driver:
         if self.ctx is None:
             self.ctx = zmq.Context()
         self._make_socket()
-        self._say_hello(time.monotonic())
+        self._say_hello(self.clock())
         return self
 
     def _make_socket(self) -> None:
@@ -145,7 +148,7 @@ class Driver:
     @property
     def stale(self) -> bool:
         """No session, or nothing valid from the robot side for ``link_timeout``."""
-        return self.welcome is None or time.monotonic() - self._last_rx > self.link_timeout
+        return self.welcome is None or self.clock() - self._last_rx > self.link_timeout
 
     def stats(self) -> dict:
         return {
@@ -181,7 +184,7 @@ class Driver:
             self.counts["send_errors"] += 1
             log.warning("controller: send failed: %s", e)
             return None
-        self._last_tx = time.monotonic()
+        self._last_tx = self.clock()
         return d
 
     def send(self, cmd: DriveCommand, frame_seq: int = -1) -> int | None:
@@ -194,7 +197,7 @@ class Driver:
             self.counts["not_connected"] += 1
             return None
         self._cmd_seq += 1
-        now = time.monotonic()
+        now = self.clock()
         msg = P.Command(self._cmd_seq, cmd, frame_seq, now)
         try:
             d = self._send(msg)
@@ -226,7 +229,7 @@ class Driver:
 
     def ping(self) -> int | None:
         self._ping_seq += 1
-        return self._ping_seq if self._send(P.Ping(self._ping_seq, time.monotonic())) else None
+        return self._ping_seq if self._send(P.Ping(self._ping_seq, self.clock())) else None
 
     def _say_hello(self, now: float) -> None:
         self._last_hello = now
@@ -237,10 +240,10 @@ class Driver:
 
     def poll(self, timeout: float = 0.0) -> P.Frame | None:
         """The newest frame not handed out before, waiting at most ``timeout`` seconds."""
-        deadline = time.monotonic() + max(0.0, timeout)
+        deadline = self.clock() + max(0.0, timeout)
         while True:
             self._drain()
-            now = time.monotonic()
+            now = self.clock()
             self._service(now)
             if self._pending is not None:
                 f, self._pending = self._pending, None
@@ -260,19 +263,19 @@ class Driver:
         self, timeout: float, pred: Callable[[P.Frame], bool] | None = None
     ) -> P.Frame | None:
         """Poll until a frame satisfying ``pred`` (any frame if None) or ``timeout`` passes."""
-        deadline = time.monotonic() + timeout
+        deadline = self.clock() + timeout
         while True:
-            f = self.poll(max(0.0, deadline - time.monotonic()))
+            f = self.poll(max(0.0, deadline - self.clock()))
             if f is not None and (pred is None or pred(f)):
                 return f
-            if time.monotonic() >= deadline:
+            if self.clock() >= deadline:
                 return None
 
     def _drain(self) -> None:
         if self.sock is None:
             return
-        t_end = time.monotonic() + DRAIN_BUDGET_S
-        while time.monotonic() < t_end:
+        t_end = self.clock() + DRAIN_BUDGET_S
+        while self.clock() < t_end:
             try:
                 parts = self.sock.recv_multipart(flags=zmq.NOBLOCK)
             except zmq.Again:
@@ -291,7 +294,7 @@ class Driver:
     def _handle(self, data: bytes) -> None:
         d = P.unpack(data)
         msg = P.from_wire(d, accept=P.CONTROLLER_ACCEPTS, version=self.version)
-        now = time.monotonic()
+        now = self.clock()
         if isinstance(msg, P.Welcome):
             if msg.version not in P.SUPPORTED_VERSIONS:
                 raise P.BadMessage("version", f"welcome picks version {msg.version}")

@@ -109,27 +109,52 @@ def drive(d: Driver, step, f: P.Frame, n: int) -> P.Frame:
 # ------------------------------------------------------------------ controller side
 
 
+def _drain_until_pong(fake: FakeRobot, d: Driver, seq: int) -> None:
+    """Let the driver take everything off its socket without handing a frame out, until it
+    answers the ping ``seq`` the robot side sent last: one connection keeps its order, so by
+    then every message sent before the ping has been received."""
+    end = time.monotonic() + T  # a guard only
+    while time.monotonic() < end:
+        d._drain()
+        while fake.sock.poll(0):
+            _, data = fake.sock.recv_multipart()
+            m = P.decode(data)
+            if isinstance(m, P.Pong) and m.seq == seq:
+                return
+        fake.sock.poll(1)
+    raise AssertionError(f"no pong {seq}")
+
+
 def test_driver_hands_out_only_the_newest_frame_after_a_flood(fake):
+    """After a flood of ``n`` frames the controller did not read, the next read gives the
+    newest and the ``n - 1`` older are skipped and counted; none of this depends on timing
+    (the ping after the flood says when all of it has arrived)."""
     d = Driver(fake.endpoint).open()
     try:
         fake.accept(d)
         n = 3000
         for seq in range(1, n + 1):
             fake.send(fake.frame(seq))
+        fake.send(P.encode(P.Ping(77, 0.0)))
+        _drain_until_pong(fake, d, 77)
+        f = d.poll(0.0)
+        assert f is not None and f.sensor.seq == n
+        assert d.poll(0.0) is None  # no backlog left behind
+        s = d.stats()
+        assert (s["frames"], s["superseded"]) == (1, n - 1)
+        # read while the flood is arriving: whatever the timing, frames come out newer each
+        # time, the newest last, and every frame is handed out or counted as skipped, once
+        for seq in range(n + 1, 2 * n + 1):
+            fake.send(fake.frame(seq))
         got = []
-        end = time.monotonic() + T
-        while (not got or got[-1] < n) and time.monotonic() < end:
+        end = time.monotonic() + T  # a guard only
+        while (not got or got[-1] < 2 * n) and time.monotonic() < end:
             f = d.poll(0.02)
             if f is not None:
                 got.append(f.sensor.seq)
-                after = d.poll(0.0)  # handed out: only something newer can come next
-                if after is not None:
-                    got.append(after.sensor.seq)
-        assert got and got[-1] == n
-        assert got == sorted(set(got)) and len(got) < n / 10
-        assert d.poll(0.05) is None  # no backlog left behind
+        assert got and got[-1] == 2 * n and got == sorted(set(got))
         s = d.stats()
-        assert s["frames"] == len(got) and s["frames"] + s["superseded"] == n
+        assert s["frames"] == 1 + len(got) and s["frames"] + s["superseded"] == 2 * n
     finally:
         d.close()
 
@@ -185,14 +210,15 @@ def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
 
     d = None
     try:
-        with serving() as (_, endpoint):
-            d, _ = connected_driver(endpoint)
+        with serving() as (first, endpoint):
+            first.frame_seq = 10_000  # the new bridge below starts at 0: far below, whatever
+            d, _ = connected_driver(endpoint)  # the timing
             link, loop = step_loop(d, step)
             end = time.monotonic() + T
             while len(calls) < 5 and time.monotonic() < end:
                 loop.cycle()
                 time.sleep(0.002)
-            assert len(calls) >= 5 and not d.stale
+            assert len(calls) >= 5  # the step runs only on a fresh link
         # leaving the block closed the bridge: the robot side is silent from now on
         t_last = d._last_rx
         n_calls = len(calls)
@@ -201,18 +227,21 @@ def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
             d.poll(0.002)
         noticed = time.monotonic() - t_last
         assert d.stale
-        assert 0.1 <= noticed < 0.1 + 0.15, f"noticed after {noticed * 1000:.0f} ms"
-        n_sent = len(link.sent)
+        # never before the limit; the limit itself is tested on a fake clock
+        # (test_link_parts: test_the_link_is_stale_after_100ms_of_silence_and_not_before)
+        assert noticed > d.link_timeout, f"noticed after {noticed * 1000:.0f} ms"
+        n_sent, stale0, brakes0 = len(link.sent), loop.stats.stale_cycles, loop.stats.brakes
         assert not loop.cycle()  # stale: the behaviours do not run, a brake goes out instead
         assert [(c, fs) for c, fs, _ in link.sent[n_sent:]] == [(DriveCommand.stop(), -1)]
-        assert len(calls) == n_calls and loop.stats.stale_cycles == 1 == loop.stats.brakes
+        assert len(calls) == n_calls
+        assert (loop.stats.stale_cycles, loop.stats.brakes) == (stale0 + 1, brakes0 + 1)
         with serving(endpoint=endpoint):  # the same endpoint again, a fresh bridge
             end = time.monotonic() + T
             while len(calls) < n_calls + 3 and time.monotonic() < end:
                 loop.cycle()
                 time.sleep(0.002)
-            assert len(calls) >= n_calls + 3 and not d.stale
-            assert calls[-1] < calls[n_calls - 1]  # the new bridge numbers frames anew
+            assert len(calls) >= n_calls + 3
+            assert calls[n_calls - 1] >= 10_000 > calls[-1]  # the new bridge numbers anew
             assert d.counts["welcome"] >= 2 and d.counts["stale"] >= 1
     finally:
         if d is not None:
@@ -244,25 +273,32 @@ def test_watchdog_stops_the_motors_within_100ms_and_reports_it():
         try:
             link, loop = step_loop(d, DriveAtBall())
             end = time.monotonic() + T
-            while bridge.counts["cmd"] < 5 and time.monotonic() < end:
+            while (bridge.counts["cmd"] < 5 or d.motors_stopped) and time.monotonic() < end:
                 loop.cycle()
                 time.sleep(0.002)
             assert not d.motors_stopped
+            # a loaded machine may have tripped the watchdog already: count from here
+            trips, stops = bridge.watchdog.trips, backend.stops
             t_cmd = time.monotonic()
-            d.send(DriveCommand(1.0, 0.0))
+            last = d.send(DriveCommand(1.0, 0.0))
+
+            def stopped_after_last() -> bool:
+                st = d.last_status
+                return st is not None and st.motors_stopped and st.cmd_seq == last
+
             end = time.monotonic() + T
-            while (d.last_status is None or not d.last_status.motors_stopped) and (
-                time.monotonic() < end
-            ):
+            while not stopped_after_last() and time.monotonic() < end:
                 d.poll(0.002)
             t_status = time.monotonic()
-            st = d.last_status
-            assert st.motors_stopped and st.reason == "watchdog"
-            assert 0.1 <= t_status - t_cmd < 0.1 + 0.15
-            assert backend.stops == 1 and bridge.watchdog.trips == 1
+            assert stopped_after_last() and d.last_status.reason == "watchdog"
+            # never before the limit; the limit itself is tested on handed-in times
+            # (test_protocol_limits: test_the_motors_stop_100ms_after_the_last_command_...)
+            assert t_status - t_cmd >= bridge.watchdog.timeout
+            assert (backend.stops, bridge.watchdog.trips) == (stops + 1, trips + 1)
             f = d.wait_frame(T)
             assert f.sensor.motors_stopped and backend.commands[-1] is None  # braking
             n_sent = len(link.sent)
+            end = time.monotonic() + T
             while not loop.cycle() and time.monotonic() < end:  # until a frame is answered
                 time.sleep(0.002)
             cmd, frame_seq, seq = link.sent[-1]

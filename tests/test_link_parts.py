@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from drivers import protocol as P
+from drivers.client import Driver
 from drivers.record import LogError, Recorder, read_log
 from drivers.replay import command_delta, replay
 from drivers.robot.hardware import (
@@ -98,6 +99,35 @@ def test_watchdog_fires_once_per_silence_and_restarts_on_a_command():
     assert w.check(0.1501) and w.stopped and w.trips == 1
     assert not w.check(0.3)  # fires once
     assert w.feed(0.4) is True and w.check(0.5) and w.trips == 2
+
+
+class FakeClock:
+    """A clock that moves only when the test sets it."""
+
+    def __init__(self, t: float = 1000.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_the_link_is_stale_after_100ms_of_silence_and_not_before():
+    """The staleness limit at its boundary, on a fake clock: 99 ms after the last message the
+    link is fresh, 101 ms after it stale (a limit 20% off either way fails this)."""
+    clock = FakeClock()
+    d = Driver("tcp://127.0.0.1:1", clock=clock)  # never opened: messages are handed in
+    assert d.stale  # no session yet
+    t0 = clock.t
+    d._handle(P.encode(P.Welcome(1, "fake", "robot", "realtime")))
+    for dt, stale in ((0.0, False), (0.099, False), (0.101, True), (0.5, True)):
+        clock.t = t0 + dt
+        assert d.stale is stale, dt
+    clock.t = t0 + 0.2
+    d._handle(P.encode(P.Frame(SensorFrame(1, 0.04, (0, 0, 0), (0, 0, 0), (1.0, 0.0)))))
+    clock.t = t0 + 0.2 + 0.099
+    assert not d.stale  # a frame is news: the silence counts from it
+    clock.t = t0 + 0.2 + 0.101
+    assert d.stale
 
 
 # ------------------------------------------------------------------ kinematics and hardware

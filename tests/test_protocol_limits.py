@@ -157,6 +157,31 @@ def test_a_command_counts_from_its_arrival_not_from_when_it_is_handled(lockstep_
     assert b.cmd.seq == 7 and b.watchdog.last_feed == 1234.5
 
 
+def test_the_motors_stop_100ms_after_the_last_command_and_not_before(lockstep_bridge) -> None:
+    """The bridge's watchdog at its boundary, on times handed in (the command's arrival stamp,
+    the moment the bridge looks): running at 99 ms, stopped and reported at 101 ms; a limit
+    20% off either way fails this."""
+    b, link = lockstep_bridge
+    link.hello()
+    serve_until(b, link, lambda: link.last_frame is not None)
+    t0 = 1000.0
+    data = P.encode(P.Command(1, DriveCommand(1.0, 0.0), link.last_frame.sensor.seq, 0.0))
+    b._handle(b.peer, data, t0)
+    assert not b.watchdog.stopped
+    b._check_watchdog(t0 + 0.099)
+    assert not b.watchdog.stopped and b.backend.stops == 0
+    b._check_watchdog(t0 + 0.101)
+    assert b.watchdog.stopped and b.watchdog.trips == 1 and b.backend.stops == 1
+    b._check_watchdog(t0 + 0.5)
+    assert b.watchdog.trips == 1  # once per silence
+    said = lambda: [m for _, m in link.log if isinstance(m, P.Status)]  # noqa: E731
+    serve_until(b, link, lambda: len(said()) == 2)
+    assert [(m.motors_stopped, m.reason) for m in said()] == [
+        (False, "command"),
+        (True, "watchdog"),
+    ]
+
+
 def test_the_motor_boards_get_their_own_timeout_when_they_have_one() -> None:
     from drivers.robot.hardware import (
         BOARD_TIMEOUT_S,
