@@ -324,8 +324,8 @@ def test_experiment_paper_quick(capsys, tmp_path, monkeypatch):
         from sim.baselines import NaivePolicy
 
         monkeypatch.setitem(_REGISTRY, "catch", NaivePolicy)
-    t0 = time.perf_counter()
-    rc, out, err = call(
+    t0 = time.process_time()  # this process's compute: what other jobs on the machine
+    rc, out, err = call(  # take does not count (--jobs 1 runs here)
         capsys,
         "experiment",
         "paper",
@@ -338,7 +338,7 @@ def test_experiment_paper_quick(capsys, tmp_path, monkeypatch):
         "1",
         "--json",
     )
-    seconds = time.perf_counter() - t0
+    seconds = time.process_time() - t0
     assert rc == 0, err
     summary = json.loads(out)
     assert [e["key"] for e in summary["experiments"]] == ["grid"]

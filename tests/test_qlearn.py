@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 import tribots.core.mdp
+import tribots.core.planner
 import tribots.learning.batch_policy
 import tribots.learning.qlearn
 from sim import get_preset, score_policy
 from sim.batch import BatchSim
 from sim.cases import make_cases
-from tribots.core.mdp import mdp_state, row_mdp_state
+from tribots.core.mdp import leaves_working_area, mdp_state, row_mdp_state
 from tribots.core.state import (
     BSPEED,
     BUX,
@@ -241,6 +242,84 @@ def test_transition_mode_updates_one_node_row_per_step(kind):
         seen.append(round(v, 6))
     assert stats[ST_TRAJECTORIES] == 0
     assert {-0.2, -2.5} <= set(seen)
+
+
+@pytest.mark.parametrize("kind", ["grid", "lattice"])
+def test_a_step_that_goes_on_is_discounted(kind):
+    """With every weight 1 and alpha = 1 the changed entry is the target itself, and going on
+    it is -0.2 + 0.92 * 1 (the successor's value discounted): a changed GAMMA or a dropped
+    discount fails this (with W = 0, as above, the discount multiplies nothing)."""
+    sizes = (4, 4, 3, 3, 3) if kind == "grid" else (3, 3, 3, 3, 3)
+    qmap = small_spec(GRID, kind, sizes).build()
+    cfg = make_config(GRID, 1, "transition", True, alpha0=1.0, alpha1=1.0)
+    seed_kernel_rng(9)
+    row, obs, carry, stats = (
+        np.zeros(STATE_SIZE),
+        np.zeros(STATE_SIZE),
+        np.zeros(CARRY_SIZE),
+        np.zeros(N_STATS),
+    )
+    going_on = -0.2 + 0.92 * 1.0
+    seen = []
+    for t in range(200):
+        qmap.W[:] = 1.0
+        q_learn(
+            qmap.kind, qmap.knots, qmap.counts, qmap.strides, qmap.W, cfg, 1, t,
+            row, obs, carry, stats, NO_POOL,
+        )  # fmt: skip
+        nz = np.argwhere(qmap.W != 1.0)
+        assert len(nz) == 1, f"step {t} changed {len(nz)} entries"
+        v = float(qmap.W[tuple(nz[0])])
+        assert min(abs(v - t_) for t_ in (going_on, -2.5, 499.8)) < 1e-9, v
+        seen.append(round(v, 9))
+    assert round(going_on, 9) in seen and -2.5 in seen
+
+
+def test_the_working_area_ends_at_the_same_distance_on_either_side_of_y():
+    """A state just beyond y_max on the -y side leaves the working area as on the +y side;
+    just inside it does not (and the same at both ends of x)."""
+    x_lo, x_hi, y_max = -1.8, 0.5, 1.2
+    e = 1e-9
+
+    def leaves(x: float, y: float) -> bool:
+        return bool(leaves_working_area(np.array([x, y, 0.0, 0.0, 0.0]), x_lo, x_hi, y_max))
+
+    for y in (y_max - e, -(y_max - e), 0.0, y_max, -y_max):
+        assert not leaves(0.0, y), y
+    for y in (y_max + e, -(y_max + e)):
+        assert leaves(0.0, y), y
+    assert not leaves(x_lo + e, 0.0) and not leaves(x_hi - e, 0.0)
+    assert leaves(x_lo - e, 0.0) and leaves(x_hi + e, 0.0)
+    # training and the lookahead fail a trajectory by this one test
+    assert tribots.learning.qlearn.leaves_working_area is leaves_working_area
+    assert tribots.core.planner.leaves_working_area is leaves_working_area
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+@pytest.mark.parametrize("y_max,exits", [(0.5, True), (1.5, False)])
+def test_the_kernel_counts_a_ball_beyond_either_side_as_an_exit(side, y_max, exits):
+    """Transitions from nodes 0.7 to 1.0 m to one side of the ball's path, ball and robot all
+    but still: an action (0.24 s at 4 m/s^2) moves the robot under 0.12 m, so each step ends
+    beyond y_max = 0.5 (an exit, the failing target) or inside y_max = 1.5 (going on)."""
+    ys = sorted((side * 0.7, side * 1.0))
+    knots = ((-1.5, -1.2), tuple(ys), (-0.01, 0.01), (-0.01, 0.01), (0.0, 0.01))
+    lo, hi = tuple(k[0] for k in knots), tuple(k[-1] for k in knots)
+    qmap = MapSpec("lattice", lo, hi, (2, 2, 2, 2, 2), False, knots).build()
+    n = 100
+    cfg = make_config(GRID, n, "transition", False, alpha0=1.0, alpha1=1.0)._replace(y_max=y_max)
+    seed_kernel_rng(5)
+    row, obs, carry, stats = (
+        np.zeros(STATE_SIZE),
+        np.zeros(STATE_SIZE),
+        np.zeros(CARRY_SIZE),
+        np.zeros(N_STATS),
+    )
+    q_learn(
+        qmap.kind, qmap.knots, qmap.counts, qmap.strides, qmap.W, cfg, n, 0,
+        row, obs, carry, stats, NO_POOL,
+    )  # fmt: skip
+    assert stats[ST_CONTACTS] == stats[ST_INTERCEPTS] == 0
+    assert stats[ST_EXITS] == (n if exits else 0)
 
 
 def test_trajectory_mode_on_a_lattice_spreads_updates_over_a_simplex():

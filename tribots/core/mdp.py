@@ -51,6 +51,14 @@ def mdp_state(
 
 
 @njit(cache=True)
+def leaves_working_area(x: np.ndarray, x_lo: float, x_hi: float, y_max: float) -> bool:
+    """Whether MDP state ``x`` is outside the working area (ball x outside [x_lo, x_hi], or
+    |y| beyond y_max on either side): there a trajectory fails. One test, so that training
+    (:mod:`tribots.learning.qlearn`) and the lookahead (:mod:`tribots.core.planner`) agree."""
+    return x[0] < x_lo or x[0] > x_hi or abs(x[1]) > y_max
+
+
+@njit(cache=True)
 def mirror_action(k: int) -> int:
     """The action that mirrors action ``k`` in the ball frame's y axis."""
     return (N_ACTIONS - k) % N_ACTIONS

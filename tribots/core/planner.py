@@ -38,6 +38,7 @@ from tribots.core.mdp import (
     action_acceleration,
     canonical_state,
     greedy_action,
+    leaves_working_area,
     mirror_action,
     row_mdp_state,
 )
@@ -206,7 +207,7 @@ def plan_row(
                 v = FAIL_VALUE
             else:
                 row_mdp_state(child, x)
-                if x[0] < x_lo or x[0] > x_hi or abs(x[1]) > y_max:
+                if leaves_working_area(x, x_lo, x_hi, y_max):
                     v = FAIL_VALUE
                 elif lvl + 1 == depth:
                     v = STEP_REWARD + GAMMA * _leaf_value(

@@ -32,6 +32,7 @@ from tribots.core.mdp import (
     action_acceleration,
     canonical_state,
     greedy_action,
+    leaves_working_area,
     mirror_action,
     row_mdp_state,
 )
@@ -326,7 +327,7 @@ def q_learn(
                 predicted_mdp_state(obs, pred, ax, ay, lead, cfg.v_max, x)
             else:
                 row_mdp_state(obs, x)
-            if x[0] < cfg.x_lo or x[0] > cfg.x_hi or abs(x[1]) > cfg.y_max:
+            if leaves_working_area(x, cfg.x_lo, cfg.x_hi, cfg.y_max):
                 target = FAIL_VALUE
                 stats[ST_EXITS] += 1
             else:
