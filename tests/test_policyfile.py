@@ -372,35 +372,62 @@ def test_payload_with_a_valid_checksum_but_bad_content(saved, raw, fragment):
 # ---------------------------------------------------------------- fuzzing
 
 
-def fails_cleanly(path: Path, data: bytes) -> None:
+def fails_cleanly(path: Path, data: bytes, expected: str | None) -> None:
+    """``data`` is refused with a PolicyFileError naming the file and, where the layout
+    decides it (``expected``), the step that refused it."""
     path.write_bytes(data)
-    with pytest.raises(PolicyFileError):
-        load_policy_file(path)
+    expect_error(path, *([expected] if expected else []))
+
+
+def refusal_by_layout(data: bytes) -> str | None:
+    """What the file layout says must refuse ``data`` first (None: only the header's content
+    can tell): the reader's own order, worked out here from the bytes alone."""
+    if data[: len(MAGIC)] != MAGIC:
+        return "not a Tribots policy file"
+    rest = data[len(MAGIC) :]
+    if len(rest) < 4:
+        return "truncated before the header length"
+    (n,) = struct.unpack_from("<I", rest)
+    if n > 16 * 1024 * 1024:
+        return "is implausible"
+    if len(rest) - 4 < n:
+        return "truncated inside the header"
+    try:
+        header = json.loads(rest[4 : 4 + n].decode())
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return "the header is not valid JSON"
+    if not isinstance(header, dict) or header.get("format") != "tribots-policy":
+        return "does not describe a Tribots policy"
+    return None
 
 
 @FUZZ
 @given(data=st.binary(max_size=400))
 def test_random_bytes(tmp_path, data):
-    fails_cleanly(tmp_path / "r", data)
+    fails_cleanly(tmp_path / "r", data, refusal_by_layout(data))
 
 
 @FUZZ
 @given(data=st.binary(max_size=400))
 def test_random_bytes_after_the_magic(tmp_path, data):
-    fails_cleanly(tmp_path / "r", MAGIC + data)
+    fails_cleanly(tmp_path / "r", MAGIC + data, refusal_by_layout(MAGIC + data))
 
 
 @FUZZ
 @given(blob=st.binary(max_size=200), payload=st.binary(max_size=200))
 def test_random_header_bytes(tmp_path, blob, payload):
-    fails_cleanly(tmp_path / "r", assemble(blob, payload))
+    data = assemble(blob, payload)
+    fails_cleanly(tmp_path / "r", data, refusal_by_layout(data))
 
 
 @FUZZ
 @given(st.data())
 def test_random_truncation(tmp_path, valid, data):
     cut = data.draw(st.integers(0, len(valid) - 1))
-    fails_cleanly(tmp_path / "t", valid[:cut])
+    n_header = struct.unpack_from("<I", valid, len(MAGIC))[0]
+    in_payload = cut >= len(MAGIC) + 4 + n_header
+    expected = "truncated or padded" if in_payload else refusal_by_layout(valid[:cut])
+    fails_cleanly(tmp_path / "t", valid[:cut], expected)
 
 
 @FUZZ
@@ -412,7 +439,7 @@ def test_random_payload_damage(tmp_path, valid, data):
     flip = data.draw(st.integers(1, 255))
     damaged = bytearray(whole)
     damaged[pos] ^= flip
-    fails_cleanly(tmp_path / "d", bytes(damaged))
+    fails_cleanly(tmp_path / "d", bytes(damaged), "checksum mismatch: the weights")
 
 
 json_values = st.recursive(
@@ -436,10 +463,35 @@ def test_random_header_field_values(tmp_path, valid, data):
     saved.write_bytes(
         assemble(header, payload, fix_checksum=key not in ("payload_bytes", "payload_sha256"))
     )
+    value = header[key]  # (a new header_sha256 is overwritten: assemble fixes the checksum)
+    typed = {
+        "preset": str,
+        "kind": str,
+        "mirror": bool,
+        "knots": list,
+        "n_actions": int,
+        "shape": list,
+        "payload_bytes": int,
+        "payload_sha256": str,
+        "header_sha256": str,
+    }
+    if key == "format" and value != "tribots-policy":
+        expected = "does not describe a Tribots policy"
+    elif key == "format_version" and value != 1:
+        expected = "format version"
+    elif key in typed and key != "header_sha256" and not isinstance(value, typed[key]):
+        expected = f"header field {key!r} is missing or not a"
+    else:
+        expected = None
     try:
-        load_policy_file(saved)
-    except PolicyFileError:
-        pass
+        pf = load_policy_file(saved)
+    except PolicyFileError as e:
+        assert str(saved) in str(e)
+        assert expected is None or expected in str(e), (key, value, str(e))
+        return
+    assert expected is None, (key, value)
+    # what loads is the table that was saved, whatever else the field changed
+    assert np.array_equal(pf.qmap.W.ravel(), np.frombuffer(zlib.decompress(payload), "<f8"))
 
 
 def test_an_altered_header_is_refused(saved):

@@ -12,10 +12,12 @@ from pathlib import Path
 
 import msgpack
 import pytest
+import zmq
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drivers import protocol as P
+from drivers.client import Driver
 from tribots.core.types import DriveCommand, SensorFrame
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "protocol.md"
@@ -288,7 +290,40 @@ def test_drop_counter_logs_a_clear_line_once_a_second(caplog):
 # ------------------------------------------------------------------ property-based
 
 
-def _decode_never_raises_anything_else(data: bytes) -> None:
+class FeedSocket:
+    """Stands in for the driver's socket: hands it the given messages, then nothing."""
+
+    def __init__(self, messages: list[bytes]) -> None:
+        self.messages = list(messages)
+        self.sent: list[bytes] = []
+
+    def recv_multipart(self, flags: int = 0) -> list[bytes]:
+        if not self.messages:
+            raise zmq.Again()
+        return [self.messages.pop(0)]
+
+    def send(self, data: bytes, flags: int = 0) -> None:
+        self.sent.append(data)
+
+
+def _driver_receives(data: bytes) -> Driver:
+    """A driver in session that has taken ``data`` off its socket (its receive path)."""
+    d = Driver("tcp://127.0.0.1:1")
+    d.welcome = P.Welcome(1, "fake", "robot", "realtime")
+    d.sock = FeedSocket([data])  # type: ignore[assignment]
+    d._drain()
+    return d
+
+
+def _decode_never_raises_anything_else(data: bytes) -> str | None:
+    """Decode ``data``: a BadMessage (its reason returned) or a message that encodes again;
+    and the driver receiving it counts exactly that drop, or none when it is valid for it."""
+    try:
+        msgpack.unpackb(data, raw=False, strict_map_key=False)
+        msgpack_ok = True
+    except Exception:  # noqa: BLE001 - anything msgpack itself refuses
+        msgpack_ok = False
+    reason = None
     try:
         msg = P.decode(data)
     except P.BadMessage as e:
@@ -301,9 +336,20 @@ def _decode_never_raises_anything_else(data: bytes) -> None:
             "field",
             "range",
         }
-        return
-    # whatever got through is a well-formed message that encodes again
-    assert P.decode(P.encode(msg, getattr(msg, "version", 1))) is not None
+        assert msgpack_ok or e.reason == "decode", e  # not msgpack: refused as such
+        reason = e.reason
+    else:
+        # whatever got through is a well-formed message that encodes again
+        assert P.decode(P.encode(msg, getattr(msg, "version", 1))) is not None
+    try:
+        P.decode(data, accept=P.CONTROLLER_ACCEPTS)
+        for_driver = None
+    except P.BadMessage as e:
+        for_driver = e.reason
+    d = _driver_receives(data)
+    assert dict(d.drops.by_reason) == ({for_driver: 1} if for_driver else {})
+    assert d.drops.total == (1 if for_driver else 0)
+    return reason
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -381,7 +427,21 @@ def test_any_single_field_mutation_is_either_valid_or_refused(make, key, value):
         data = msgpack.packb(d, use_bin_type=True)
     except (OverflowError, ValueError, TypeError):
         return
-    _decode_never_raises_anything_else(data)
+    # the rest of the message is valid: only that field can be refused, by type or range,
+    # or, holding a map with a key that is not a string, as not the protocol's msgpack
+    reason = _decode_never_raises_anything_else(data)
+    if _has_a_key_not_a_string(value):
+        assert reason == "decode"
+    else:
+        assert reason in {None, "field", "range"}
+
+
+def _has_a_key_not_a_string(v: object) -> bool:
+    if isinstance(v, dict):
+        return any(not isinstance(k, str) or _has_a_key_not_a_string(x) for k, x in v.items())
+    if isinstance(v, list):
+        return any(_has_a_key_not_a_string(x) for x in v)
+    return False
 
 
 @settings(max_examples=200, deadline=None)
