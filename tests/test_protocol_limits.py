@@ -212,3 +212,72 @@ def test_the_motor_boards_get_their_own_timeout_when_they_have_one() -> None:
     for bad in (0.0, -0.1, 1.5):
         with pytest.raises(ValueError, match="board_timeout"):
             HardwareBackend(RecordingMotorBoard(), FixedLocalisation(), board_timeout=bad)
+
+
+def test_a_strangers_flood_is_dropped_and_counted_and_the_session_loses_nothing(
+    lockstep_bridge, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 12, defect 9, by counts (no timing): a stranger floods small commands while the
+    controller in session commands. Every stranger message is dropped and counted, at most
+    ``STRANGER_BUDGET`` per drain decoded; every one of the session's commands reaches the
+    motors, in order, none of the stranger's does; on the bridge's clock (a fake one,
+    40 ms a command) the watchdog never trips while the controller keeps sending."""
+    import types
+
+    import drivers.robot.bridge as bridge_module
+    from drivers.robot.bridge import STRANGER_BUDGET
+
+    b, link = lockstep_bridge
+    link.hello()
+    serve_until(b, link, lambda: link.last_frame is not None)
+    now = [b.t0 + 1000.0]  # the bridge's times (status stamps) count from its t0
+    monkeypatch.setattr(bridge_module, "time", types.SimpleNamespace(monotonic=lambda: now[0]))
+    decoded, drains = [0], [0]
+    real_decode, real_drain = P.decode, b._drain
+
+    def counting_decode(data, *a, **k):
+        decoded[0] += k.get("accept") is P.ROBOT_ACCEPTS  # received, not checked on the way out
+        return real_decode(data, *a, **k)
+
+    def counting_drain() -> None:
+        drains[0] += 1
+        real_drain()
+
+    monkeypatch.setattr(P, "decode", counting_decode)
+    monkeypatch.setattr(b, "_drain", counting_drain)
+
+    def pump(done) -> None:
+        end = time.monotonic() + T  # a guard only
+        while not done() and time.monotonic() < end:
+            if b.sock.poll(1):
+                b._drain()
+            b._check_watchdog(now[0])
+            link.pump(0.0)
+        assert done()
+
+    ctx = zmq.Context()
+    stranger = RawLink(ctx, b.bound, None)
+    stranger.seq = 10**6
+    try:
+        flood = P.encode(P.Command(10**6, DriveCommand(4.0, 0.0), 0, 0.0))
+        sent, mine = 0, []
+        for k in range(40):
+            sent += sum(stranger.raw(flood) for _ in range(300))
+            now[0] += 0.04  # the controller's next cycle
+            mine.append(DriveCommand(0.01 * (k + 1), 0.0))
+            seq = link.command(mine[-1])
+            pump(lambda s=seq: b.cmd is not None and b.cmd.seq == s)
+            assert b.watchdog.last_feed == now[0]  # fed at this command's arrival
+        pump(lambda: b.drops.by_reason["peer"] >= sent)
+        stranger.pump(0.0)
+    finally:
+        stranger.close()
+        ctx.term()
+    assert sent >= 40 * 16  # the flood left the stranger (a full queue refuses the rest)
+    assert b.drops.by_reason["peer"] == sent and b.drops.total == sent
+    assert decoded[0] - len(mine) <= STRANGER_BUDGET * drains[0]  # the rest unread
+    assert b.backend.commands == mine  # each of the session's commands, nothing else
+    assert b.counts["cmd"] == len(mine) and b.watchdog.trips == 0 and not b.watchdog.stopped
+    now[0] += 0.101  # the clock is live: silence from the controller does trip it
+    b._check_watchdog(now[0])
+    assert b.watchdog.trips == 1
