@@ -5,19 +5,40 @@ For each transport (tcp on loopback, ipc) with and without CurveZMQ a ``tribots 
 frame with a command, and the time from sending the command to receiving the frame it caused
 is one round trip: both directions of the link, encoding and validation on both sides, and one
 simulator cycle. Episodes that end are reset (not timed).
+
+The flood figures (``flood_*``, :func:`bench_flood`; issue 12, defect 9) measure what a stranger
+on the same port costs the session: a realtime bridge process (dummy backend), this process
+its controller answering every frame, and a third process flooding the port with small
+commands, never saying hello. The controller's frame interval (p50, p99) and the watchdog
+stops it is told of are measured without the stranger (the floor, before and after) and with
+it, in the same run; ``flood_interval_p99_ratio`` is the one over the other.
 """
 
+import json
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
+import threading
 import time
+from collections import Counter
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+import zmq
 
+from drivers import protocol as P
 from drivers.client import Driver
-from drivers.process import Peer, sim_serve_argv
-from drivers.security import generate_keys, load_client_keys
+from drivers.process import Peer, bridge_argv, sim_serve_argv
+from drivers.security import configure, generate_keys, load_client_keys
 from drivers.steps import DriveAtBall
+from tribots.core.types import DriveCommand
+
+FLOOD_TARGETS = {"interval_p99_ratio_max": 1.5, "watchdog_trips_max": 0}
+"""A flood must cost the session next to nothing: its frame interval's p99 within 1.5 times
+the quiet one's, and no watchdog stop."""
 
 
 def _measure(endpoint: str, keys, samples: int, warmup: int) -> np.ndarray:
@@ -50,8 +71,9 @@ def _measure(endpoint: str, keys, samples: int, warmup: int) -> np.ndarray:
     return np.array(rtts[warmup:]) * 1e6
 
 
-def bench_link(samples: int = 2000, warmup: int = 200) -> dict:
-    """Round-trip times in microseconds (p50, p99, max) per transport, with and without curve."""
+def bench_link(samples: int = 2000, warmup: int = 200, flood_seconds: float = 10.0) -> dict:
+    """Round-trip times in microseconds (p50, p99, max) per transport, with and without curve;
+    and the cost of a stranger's flood to the session (:func:`bench_flood`)."""
     tmp = tempfile.mkdtemp(prefix="tblink")
     out: dict = {}
     try:
@@ -77,6 +99,182 @@ def bench_link(samples: int = 2000, warmup: int = 200) -> dict:
         "samples": samples,
         "server": "tribots sim serve --lockstep --preset lattice (a separate process)",
         "measures": "command sent -> the frame it caused received, on the controller",
+        **{f"flood_{k}": v for k, v in bench_flood(flood_seconds).items()},
         "cores": os.cpu_count(),
         "load_1min": os.getloadavg()[0],
+    }
+
+
+# ----------------------------------------------------------------------------- the flood
+
+
+def stranger_flood(endpoint: str, seconds: float, rate: float) -> dict[str, Any]:
+    """Flood ``endpoint`` for ``seconds`` with small commands at about ``rate`` a second,
+    never saying hello (what a stranger on the port could do). Prints ``flooding`` when it
+    starts and its counts as one JSON line when done; run as a process of its own
+    (:func:`bench_flood`), so that its sending takes nothing from the controller's process."""
+    ctx = zmq.Context()
+    sock = ctx.socket(zmq.DEALER)
+    configure(sock, hwm=10_000)
+    sock.connect(endpoint)
+    data = P.encode(P.Command(10**6, DriveCommand(4.0, 0.0), 0, 0.0))
+    batch_s = 0.002
+    per_batch = max(1, round(rate * batch_s))
+    sent = refused = 0
+    print("flooding", flush=True)
+    cpu0, t0 = time.process_time(), time.monotonic()
+    end, next_batch = t0 + seconds, t0
+    while (now := time.monotonic()) < end:
+        if now < next_batch:
+            time.sleep(next_batch - now)
+            continue
+        for _ in range(per_batch):
+            try:
+                sock.send(data, zmq.NOBLOCK)
+                sent += 1
+            except zmq.Again:
+                refused += 1  # the queue to the bridge is full: the rest of the batch too
+        next_batch = max(next_batch + batch_s, now)  # fallen behind: go on, never burst
+    out = {
+        "sent": sent,
+        "refused": refused,
+        "seconds": time.monotonic() - t0,
+        "cpu_s": time.process_time() - cpu0,
+        "bytes": len(data),
+    }
+    print(json.dumps(out), flush=True)
+    sock.close(0)
+    ctx.term()
+    return out
+
+
+class _Told:
+    """A recorder for the driver that only counts what it is told: the watchdog stops the
+    bridge reports (status messages with reason ``watchdog``)."""
+
+    def __init__(self) -> None:
+        self.counts: Counter[str] = Counter()
+
+    def record(self, kind: str, message: dict[str, Any], t: float | None = None) -> None:
+        self.counts[kind] += 1
+        if kind == "status" and message.get("reason") == "watchdog":
+            self.counts["watchdog"] += 1
+
+    def close(self) -> None:
+        pass
+
+
+def _answer(d: Driver, until: Callable[[], bool], timeout: float) -> list[float]:
+    """Answer each frame with a command until ``until()`` or ``timeout``; the times (perf
+    counter) the frames came, for the intervals."""
+    arrivals: list[float] = []
+    end = time.monotonic() + timeout
+    while not until() and time.monotonic() < end:
+        f = d.wait_frame(0.2)
+        if f is not None:
+            arrivals.append(time.perf_counter())
+            d.send(DriveCommand(0.0, 0.0), f.sensor.seq)
+    return arrivals
+
+
+def _bridge_dropped(d: Driver) -> int:
+    """The bridge's count of dropped messages, from the pong to a ping (answering frames)."""
+    seq = d.ping()
+    if seq is None:
+        raise RuntimeError("the ping did not leave")
+    _answer(d, lambda: d.last_pong is not None and d.last_pong.seq >= seq, 5.0)
+    if d.last_pong is None or d.last_pong.seq < seq:
+        raise RuntimeError("no pong from the bridge")
+    return d.last_pong.dropped
+
+
+def _phase(d: Driver, told: _Told, seconds: float) -> tuple[np.ndarray, int, int]:
+    """``seconds`` of the session: frame intervals (ms), watchdog stops told, frames skipped."""
+    w0, s0 = told.counts["watchdog"], d.counts["superseded"]
+    end = time.monotonic() + seconds
+    arrivals = _answer(d, lambda: time.monotonic() >= end, seconds + 1.0)
+    gaps = np.diff(np.array(arrivals)) * 1e3
+    return gaps, told.counts["watchdog"] - w0, d.counts["superseded"] - s0
+
+
+def bench_flood(seconds: float = 10.0, rate: float = 50_000.0) -> dict[str, Any]:
+    """The session's frame interval and watchdog stops without and with a stranger flooding
+    its port at ``rate`` messages a second for ``seconds`` (quiet: ``seconds / 2`` before and
+    after). A realtime bridge process (dummy backend, 40 ms cycle) on loopback tcp."""
+    told = _Told()
+    with Peer(bridge_argv("tcp://127.0.0.1:*")) as bridge:
+        with Driver(bridge.endpoint, name="bench", recorder=told) as d:
+            if d.wait_frame(20.0) is None:
+                raise RuntimeError(f"no frame from {bridge.endpoint}")
+            _answer(d, lambda: False, 1.0)  # settle
+            quiet_a, trips_a, skip_a = _phase(d, told, seconds / 2)
+            dropped0 = _bridge_dropped(d)
+            argv = [
+                sys.executable,
+                "-c",
+                "import sys; from tribots.benchmarks.link import stranger_flood; "
+                "stranger_flood(sys.argv[1], float(sys.argv[2]), float(sys.argv[3]))",
+                bridge.endpoint,
+                str(seconds),
+                str(rate),
+            ]
+            proc = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+            lines: list[str] = []
+            started = threading.Event()
+
+            def read() -> None:
+                assert proc.stdout is not None
+                for line in proc.stdout:
+                    lines.append(line.strip())
+                    started.set()
+                started.set()
+
+            reader = threading.Thread(target=read, daemon=True)
+            reader.start()
+            try:
+                _answer(d, started.is_set, 60.0)  # the session goes on while it starts
+                if lines[:1] != ["flooding"]:
+                    raise RuntimeError(f"the stranger did not start: {lines}")
+                flood, trips_f, skip_f = _phase(d, told, seconds)
+                _answer(d, lambda: proc.poll() is not None, seconds + 30.0)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                proc.wait(10)
+                reader.join(5)
+            stranger = json.loads(lines[-1])
+            dropped1 = _bridge_dropped(d)
+            quiet_b, trips_b, skip_b = _phase(d, told, seconds / 2)
+    quiet = np.concatenate([quiet_a, quiet_b])
+    q99, f99 = float(np.percentile(quiet, 99)), float(np.percentile(flood, 99))
+    ratio = f99 / q99 if q99 > 0 else float("nan")
+    trips = trips_f
+    return {
+        "interval_p99_ratio": ratio,
+        "interval_ms_p50": float(np.percentile(flood, 50)),
+        "interval_ms_p99": f99,
+        "interval_ms_max": float(flood.max()),
+        "watchdog_trips": trips,
+        "frames_skipped": skip_f,
+        "quiet_interval_ms_p50": float(np.percentile(quiet, 50)),
+        "quiet_interval_ms_p99": q99,
+        "quiet_interval_ms_max": float(quiet.max()),
+        "quiet_watchdog_trips": trips_a + trips_b,
+        "quiet_frames_skipped": skip_a + skip_b,
+        "stranger_target_per_s": rate,
+        "stranger_offered_per_s": stranger["sent"] / stranger["seconds"],
+        "stranger_refused_by_its_queue": stranger["refused"],
+        "stranger_cpu_s": stranger["cpu_s"],
+        "stranger_message_bytes": stranger["bytes"],
+        "bridge_dropped": dropped1 - dropped0,
+        "bridge_dropped_per_s": (dropped1 - dropped0) / stranger["seconds"],
+        "bridge_dropped_share": (dropped1 - dropped0) / max(1, stranger["sent"]),
+        "frames": len(flood) + 1,
+        "quiet_frames": len(quiet) + 2,
+        "seconds": seconds,
+        "targets_met": {
+            "interval_p99": bool(ratio <= FLOOD_TARGETS["interval_p99_ratio_max"]),
+            "watchdog": trips <= FLOOD_TARGETS["watchdog_trips_max"],
+        },
+        "measures": "frame -> next frame at the controller, answering each (realtime, 40 ms)",
     }
