@@ -41,9 +41,13 @@ FLOOD_TARGETS = {"interval_p99_ratio_max": 1.5, "watchdog_trips_max": 0}
 the quiet one's, and no watchdog stop."""
 
 
-def _measure(endpoint: str, keys, samples: int, warmup: int) -> np.ndarray:
+def _measure(endpoint: str, keys, samples: int, warmup: int) -> tuple[np.ndarray, int]:
+    """Round trips in microseconds, and the commands never answered (at most a few: a second
+    welcome, to a hello repeated while the server was slow to answer the first, makes the
+    driver skip the frame waiting; the next command is answered)."""
     step = DriveAtBall()
     rtts: list[float] = []
+    unanswered = 0
     with Driver(endpoint, curve=keys, name="bench") as d:
         frame = d.wait_frame(20.0)
         if frame is None:
@@ -65,10 +69,14 @@ def _measure(endpoint: str, keys, samples: int, warmup: int) -> np.ndarray:
             f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
             t1 = time.perf_counter()
             if f is None:
-                raise RuntimeError(f"no frame answered command {seq}")
+                unanswered += 1
+                if unanswered > 5 or d.last_frame is None:
+                    raise RuntimeError(f"no frame answered command {seq}")
+                frame = d.last_frame
+                continue
             rtts.append(t1 - t0)
             frame = f
-    return np.array(rtts[warmup:]) * 1e6
+    return np.array(rtts[warmup:]) * 1e6, unanswered
 
 
 def bench_link(samples: int = 2000, warmup: int = 200, flood_seconds: float = 10.0) -> dict:
@@ -85,8 +93,9 @@ def bench_link(samples: int = 2000, warmup: int = 200, flood_seconds: float = 10
                 extra = ["--curve", os.path.join(tmp, "keys")] if curve else []
                 extra += ["--max-seconds", "300"]
                 with Peer(sim_serve_argv(ep, extra=extra)) as peer:
-                    us = _measure(peer.endpoint, client if curve else None, samples, warmup)
+                    us, lost = _measure(peer.endpoint, client if curve else None, samples, warmup)
                 name = transport + ("_curve" if curve else "")
+                out[f"{name}_unanswered"] = lost
                 out[f"{name}_rtt_us_p50"] = float(np.percentile(us, 50))
                 out[f"{name}_rtt_us_p99"] = float(np.percentile(us, 99))
                 out[f"{name}_rtt_us_max"] = float(us.max())
