@@ -1,9 +1,11 @@
 """The link over real sockets in one process: a bridge in a thread, the driver, raw peers.
 
-Newest frame only after a flood, bad input from the robot side, a silent peer noticed within
-100 ms and a restarted one picked up again, the motor watchdog, CurveZMQ refusing peers
-without an allowed key, ipc, invalid commands, record and replay over the link, and lockstep
-giving exactly the in-process episode. All endpoints are on loopback; every loop is bounded.
+Newest frame only after a flood, bad input from the robot side, a silent peer noticed and a
+restarted one picked up again, the motor watchdog (their 100 ms limits are tested on a fake
+clock in test_link_parts and test_protocol_limits; here only what load cannot change: never
+before the limit), CurveZMQ refusing peers without an allowed key, ipc, invalid commands,
+record and replay over the link, and lockstep giving exactly the in-process episode. All
+endpoints are on loopback; every loop is bounded, and a bound is a guard, never a measure.
 """
 
 import contextlib
@@ -185,7 +187,9 @@ def test_driver_drops_and_counts_bad_messages_from_the_robot_side(fake, caplog):
             fake.send(fake.frame(10))
             fake.send(fake.frame(9))  # older than the last one: out of order
             f = d.wait_frame(T)
-            d.poll(0.05)
+            end = time.monotonic() + T  # a guard: frame 9 comes after 10, whenever it comes
+            while d.drops.by_reason["order"] == 0 and time.monotonic() < end:
+                d.poll(0.01)
         assert f is not None and f.sensor.seq == 10
         assert d.drops.total == len(bad) + 1
         assert d.drops.by_reason["order"] == 1 and d.drops.by_reason["range"] == 2
@@ -201,7 +205,7 @@ def test_driver_drops_and_counts_bad_messages_from_the_robot_side(fake, caplog):
         d.close()
 
 
-def test_silent_peer_is_noticed_within_100ms_and_a_restarted_one_is_picked_up():
+def test_a_silent_peer_makes_the_link_stale_and_a_restarted_one_is_picked_up():
     calls = []
 
     def step(frame):
@@ -266,7 +270,7 @@ def test_an_invalid_command_from_the_controller_becomes_a_brake(caplog):
 # ------------------------------------------------------------------ robot side
 
 
-def test_watchdog_stops_the_motors_within_100ms_and_reports_it():
+def test_watchdog_stops_the_motors_after_a_silence_and_reports_it():
     backend = DummyBackend()
     with serving(backend) as (bridge, endpoint):
         d, _ = connected_driver(endpoint)

@@ -216,3 +216,15 @@ def test_keys_refuse_to_overwrite(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["server_public"].endswith("server.key")
     assert main(["keys", "generate", str(tmp_path)]) == 2
     assert "--force" in capsys.readouterr().err
+
+
+def test_the_flood_bench_runs_and_the_bridge_counts_the_strangers_messages():
+    """``tribots bench link``'s flood part, short: three processes, and what the bridge dropped
+    is the stranger's (nothing here is a timing: the bench's figures are for reading)."""
+    from tribots.benchmarks.link import bench_flood
+
+    r = bench_flood(seconds=1.0, rate=2000.0)
+    assert r["stranger_offered_per_s"] > 0 and 0 < r["bridge_dropped"]
+    assert r["bridge_dropped_share"] <= 1.0  # the bridge dropped only what the stranger sent
+    assert r["frames"] > 1 and r["quiet_frames"] > 2
+    assert set(r["targets_met"]) == {"interval_p99", "watchdog"}
