@@ -36,3 +36,25 @@ def step_loop(driver: Driver, step: Step) -> tuple[SentLog, ControlLoop]:
     link = SentLog(driver)
     loop = ControlLoop(link, StepController(step), manage_gc=False, silence_limit=None)
     return link, loop
+
+
+def without_transport_heartbeats(monkeypatch) -> None:
+    """Sockets of the link made from now on without ZMTP heartbeats (for a flood test).
+
+    The heartbeat drops a connection that has received nothing for 300 ms; a socket whose
+    receive queue is full reads nothing from its connection, so a flood that a loaded machine
+    lets the reader fall behind on can cost the connection itself. That is the transport's
+    dead-peer check, not what a flood test asks about (what is handed out, dropped, counted)."""
+    import zmq
+
+    import drivers.client
+    import drivers.conformance.client
+    import drivers.robot.bridge
+    from drivers.security import configure
+
+    def quiet(sock: zmq.Socket, hwm: int = 16) -> None:
+        configure(sock, hwm)
+        sock.setsockopt(zmq.HEARTBEAT_IVL, 0)
+
+    for module in (drivers.client, drivers.conformance.client, drivers.robot.bridge):
+        monkeypatch.setattr(module, "configure", quiet)

@@ -18,7 +18,7 @@ import msgpack
 import numpy as np
 import pytest
 import zmq
-from link_support import step_loop
+from link_support import step_loop, without_transport_heartbeats
 
 from drivers import protocol as P
 from drivers.client import Driver
@@ -127,10 +127,11 @@ def _drain_until_pong(fake: FakeRobot, d: Driver, seq: int) -> None:
     raise AssertionError(f"no pong {seq}")
 
 
-def test_driver_hands_out_only_the_newest_frame_after_a_flood(fake):
+def test_driver_hands_out_only_the_newest_frame_after_a_flood(fake, monkeypatch):
     """After a flood of ``n`` frames the controller did not read, the next read gives the
     newest and the ``n - 1`` older are skipped and counted; none of this depends on timing
     (the ping after the flood says when all of it has arrived)."""
+    without_transport_heartbeats(monkeypatch)
     d = Driver(fake.endpoint).open()
     try:
         fake.accept(d)

@@ -8,6 +8,7 @@ import time
 import msgpack
 import pytest
 import zmq
+from link_support import without_transport_heartbeats
 
 from drivers import protocol as P
 from drivers.conformance.client import RawLink
@@ -54,6 +55,18 @@ def test_a_message_of_exactly_the_size_limit_is_taken_and_one_byte_more_is_not()
 
 @pytest.fixture
 def lockstep_bridge():
+    yield from _lockstep_bridge()
+
+
+@pytest.fixture
+def flood_bridge(monkeypatch: pytest.MonkeyPatch):
+    """A lockstep bridge whose sockets, and the raw links made after it, have no transport
+    heartbeat (see ``link_support.without_transport_heartbeats``)."""
+    without_transport_heartbeats(monkeypatch)
+    yield from _lockstep_bridge()
+
+
+def _lockstep_bridge():
     b = Bridge(DummyBackend(), "tcp://127.0.0.1:*", mode="lockstep")
     endpoint = b.open()
     ctx = zmq.Context()
@@ -215,7 +228,7 @@ def test_the_motor_boards_get_their_own_timeout_when_they_have_one() -> None:
 
 
 def test_a_strangers_flood_is_dropped_and_counted_and_the_session_loses_nothing(
-    lockstep_bridge, monkeypatch: pytest.MonkeyPatch
+    flood_bridge, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Issue 12, defect 9, by counts (no timing): a stranger floods small commands while the
     controller in session commands. Every stranger message is dropped and counted, at most
@@ -227,7 +240,7 @@ def test_a_strangers_flood_is_dropped_and_counted_and_the_session_loses_nothing(
     import drivers.robot.bridge as bridge_module
     from drivers.robot.bridge import STRANGER_BUDGET
 
-    b, link = lockstep_bridge
+    b, link = flood_bridge
     link.hello()
     serve_until(b, link, lambda: link.last_frame is not None)
     now = [b.t0 + 1000.0]  # the bridge's times (status stamps) count from its t0
