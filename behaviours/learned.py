@@ -64,10 +64,18 @@ from tribots.core.state import (
 )
 from tribots.core.types import DriveCommand, WorldState
 
-__all__ = ["DEFAULT_POLICY", "LearnedIntercept", "load_policy_cached"]
+__all__ = ["DEFAULT_POLICY", "LearnedIntercept", "load_policy_cached", "shipped_policy"]
 
-DEFAULT_POLICY = "package:intercept-lattice.policy"
-"""The policy shipped with the package, trained on ``lattice``."""
+DEFAULT_POLICY = "package:intercept-{preset}.policy"
+"""The policy shipped for the preset the robot runs as: ``{preset}`` is replaced by its name
+(``grid``, ``lattice`` or ``delay``; ``lattice`` on a robot that states none)."""
+DEFAULT_PRESET = "lattice"
+
+
+def shipped_policy(preset: str = DEFAULT_PRESET) -> str:
+    """The name of the policy shipped for ``preset`` (``package:intercept-PRESET.policy``)."""
+    return DEFAULT_POLICY.replace("{preset}", preset)
+
 
 DIM_NAMES = ("ball x", "ball y", "robot vx", "robot vy", "ball speed")
 """The MDP state's coordinates (ball frame), for messages."""
@@ -82,10 +90,10 @@ def load_policy_cached(path: Path) -> PolicyFile:
         st = path.stat()
     except OSError as e:
         hint = ""
-        if describe_path(path) == DEFAULT_POLICY:
+        if describe_path(path).startswith("package:intercept-"):
             hint = (
-                " (the default policy shipped with tribots is missing; train one with "
-                "`tribots train --preset lattice --out FILE` and name it in the tree)"
+                " (a policy shipped with tribots is missing; train one with "
+                "`tribots train --preset PRESET --out FILE` and name it in the tree)"
             )
         raise PolicyFileError(f"policy file {path}: {e.strerror or e}{hint}") from None
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
@@ -106,15 +114,19 @@ class LearnedIntercept(Behaviour):
     """Intercept a ball rolling towards the robot with a learned policy (module docstring).
 
     Args:
-        policy: the policy file (``package:NAME`` for a shipped one)
+        policy: the policy file (``package:NAME`` for a shipped one; ``{preset}`` in it is
+            replaced by ``preset``)
         hold_cycles: control cycles each action is held (6 = 0.24 s, as trained)
         min_speed: invocable for a ball rolling at least this fast (m/s) ...
         max_angle: ... within this angle (deg) of straight at the robot ...
         margin: ... and this fraction of each range inside the working area's outer edges
         release_speed: committed while the ball rolls at least this fast (m/s) inside the area
+        max_distance: invocable only for a ball at most this far (m) from the robot: the final
+            approach, where a soft touch is won or lost (inf: anywhere in the area)
         gated: false: invocable wherever there is a ball (the policy alone)
         lookahead: actions to plan ahead on the model at each decision (0: greedy; at most 4)
         v_max: robot speed limit (m/s) the plan assumes
+        preset: the preset the robot runs as (a runner gives its own): names the policy
     """
 
     kind = "learned_intercept"
@@ -128,9 +140,11 @@ class LearnedIntercept(Behaviour):
         max_angle: float = 45.0,
         margin: float = 0.05,
         release_speed: float = 0.05,
+        max_distance: float = math.inf,
         gated: bool = True,
         lookahead: int = 0,
         v_max: float = DEFAULT_V_MAX,
+        preset: str = DEFAULT_PRESET,
     ) -> None:
         super().__init__(name)
         self.lookahead = count("lookahead", lookahead, 0)
@@ -144,11 +158,16 @@ class LearnedIntercept(Behaviour):
         self.max_angle = between("max_angle", max_angle, 0.0, 90.0)
         self.margin = between("margin", margin, 0.0, 0.45)
         self.release_speed = between("release_speed", release_speed, 0.0, math.inf)
+        self.max_distance = between("max_distance", max_distance, 0.0, math.inf)
         require(
             release_speed <= min_speed,
             f"release_speed ({release_speed}) must be <= min_speed ({min_speed}): "
             "the commitment is the looser test",
         )
+        self.preset = str(preset)
+        require(self.preset.isidentifier(), f"preset must be a plain name, got {preset!r}")
+        if "{preset}" in str(policy):  # a tree file's value may come as a Path
+            policy = str(policy).replace("{preset}", self.preset)
         self.policy_path = resolve_path(policy)
         self.pf = load_policy_cached(self.policy_path)
         self.gated = bool(gated)
@@ -305,6 +324,8 @@ class LearnedIntercept(Behaviour):
                 elif strict and math.degrees(math.atan2(abs(x[1]), -x[0])) > self.max_angle:
                     a = math.degrees(math.atan2(abs(x[1]), -x[0]))
                     why = f"ball rolls {a:.0f} deg off straight at the robot (> {self.max_angle:g})"
+                elif strict and (d := math.hypot(x[0], x[1])) > self.max_distance:
+                    why = f"ball is {d:.2f} m away (> {self.max_distance:g})"
                 else:
                     lo, hi = (self._lo_in, self._hi_in) if strict else (self.lo, self.hi)
                     why = self._outside(lo, hi)

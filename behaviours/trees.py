@@ -35,10 +35,11 @@ def learned_alone(
 
 def catch_alone(preset: Any, name: str = "catch alone") -> Behaviour:
     """A tree of ``catch`` for every ball, configured as the batch policy is for ``preset``."""
-    return PriorityArbitrator(name, [CatchIntercept("catch", **preset_defaults(preset)), Stop()])
+    catch = CatchIntercept("catch", v_max=preset.v_max, horizon=preset.max_time)
+    return PriorityArbitrator(name, [catch, Stop()])
 
 
 def preset_defaults(preset: Any) -> dict[str, object]:
-    """Parameters a tree should take from the simulated robot: its speed limit, and the episode
-    length as the planning horizon."""
-    return {"v_max": preset.v_max, "horizon": preset.max_time}
+    """Parameters a tree should take from the simulated robot: its speed limit, the episode
+    length as the planning horizon, and its preset's name (which names the shipped policy)."""
+    return {"v_max": preset.v_max, "horizon": preset.max_time, "preset": preset.name}

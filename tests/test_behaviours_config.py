@@ -13,11 +13,14 @@ from behaviours.catch import CatchIntercept
 from behaviours.config import DEFAULT_TREE, ConfigError, load_config, load_tree, loads_config
 from behaviours.display import render_tree
 from behaviours.handcoded import FaceBall
-from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
+from behaviours.learned import DEFAULT_POLICY, LearnedIntercept, shipped_policy
 from behaviours.registry import BUILTINS
 from behaviours.testing import rolling_at_robot, world
+from behaviours.trees import preset_defaults
+from sim.presets import get_preset
 from tribots.cli import main
 from tribots.core.worldjson import WorldFileError, load_worlds, world_from_dict, world_to_dict
+from tribots.learning.train import working_area
 
 
 @pytest.fixture(scope="module")
@@ -53,14 +56,25 @@ def test_default_tree_file_builds(tree_file):
     assert load_config(tree_file).build() is not root
 
 
-def test_shipped_default_tree():
-    if not resolve_path(DEFAULT_POLICY).exists():
-        pytest.skip(f"the shipped policy {resolve_path(DEFAULT_POLICY)} is not there yet")
-    root = load_tree()
+@pytest.mark.parametrize("preset", [None, "grid", "lattice", "delay"])
+def test_shipped_default_tree_takes_the_policy_shipped_for_its_preset(preset):
+    """The default tree names its policy by the preset it runs for (lattice when none is
+    given, as on a robot); each preset's policy ships and was trained on that preset."""
+    root = load_tree(defaults=None if preset is None else preset_defaults(get_preset(preset)))
     learned = next(b for b in root.walk() if isinstance(b, LearnedIntercept))
-    assert learned.policy_path == resolve_path(DEFAULT_POLICY)
-    assert root.command(rolling_at_robot(d=3.0, speed=2.0)) is not None
+    want = preset or "lattice"
+    assert learned.policy_path == resolve_path(shipped_policy(want))
+    assert learned.pf.preset == want
+    assert learned.compensate == (want == "delay")
+    p = get_preset(want)  # a ball well inside the preset's working area
+    ball = rolling_at_robot(d=-working_area(p)[0] / 2, speed=0.4)  # over min_speed 0.3
+    assert root.command(ball) is not None
     assert root.last_trace.path == ["ball", "intercept", "learned"]
+
+
+def test_a_preset_in_a_policy_name_must_be_a_plain_name(policy):
+    with pytest.raises(ValueError, match="plain name"):
+        LearnedIntercept(policy="package:intercept-{preset}.policy", preset="../../etc")
 
 
 def test_minimal_tree_and_defaults_from_a_runner():

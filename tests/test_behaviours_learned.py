@@ -8,7 +8,7 @@ import pytest
 from behaviours_support import tiny_policy
 
 from behaviours.base import describe_path, package_data, resolve_path
-from behaviours.learned import DEFAULT_POLICY, LearnedIntercept
+from behaviours.learned import DEFAULT_POLICY, LearnedIntercept, shipped_policy
 from behaviours.testing import rolling_at_robot, world
 from sim import get_preset, make_cases
 from sim.truth import world_state_from_row
@@ -136,6 +136,20 @@ def test_invocation_is_strict_commitment_looser(policy):
     assert not li.invocation(passed) and li.commitment(passed)
 
 
+@pytest.mark.parametrize("angle", [0.0, 30.0, -30.0])
+def test_max_distance_gates_invocation_at_its_boundary_not_commitment(policy, angle):
+    """The final approach only: a ball just inside ``max_distance`` (either side of the robot's
+    line) invokes, one just outside does not, and a committed behaviour keeps control."""
+    li = LearnedIntercept(policy=policy, max_distance=1.2)
+    near = rolling_at_robot(d=1.2 * 0.99, speed=1.5, angle_deg=angle)
+    far = rolling_at_robot(d=1.2 * 1.01, speed=1.5, angle_deg=angle)
+    assert li.invocation(near)
+    assert li.invocation(rolling_at_robot(d=1.2, speed=1.5, angle_deg=angle))  # at it: inside
+    assert not li.invocation(far) and "m away (> 1.2)" in li.why
+    assert li.commitment(far)
+    assert LearnedIntercept(policy=policy).invocation(rolling_at_robot(d=3.0, speed=1.5))
+
+
 def test_ungated_plays_everywhere(policy):
     li = LearnedIntercept(policy=policy, gated=False)
     assert li.invocation(world(ball=(2.0, 0.0, 1.0, 0.0)))
@@ -169,6 +183,8 @@ def test_parameters_are_checked(policy):
         (dict(max_angle=120), "max_angle"),
         (dict(min_speed=0.1, release_speed=0.2), "looser"),
         (dict(margin=0.5), "margin"),
+        (dict(max_distance=-1.0), "max_distance"),
+        (dict(max_distance=math.nan), "max_distance"),
     ):
         with pytest.raises(ValueError, match=match):
             LearnedIntercept(policy=policy, **kw)
@@ -188,13 +204,13 @@ def test_policy_paths(tmp_path):
         LearnedIntercept(policy=bad)
 
 
-def test_shipped_policy():
-    path = resolve_path(DEFAULT_POLICY)
-    if not path.exists():
-        pytest.skip(f"the shipped policy {path} is not there yet (it is trained separately)")
-    li = LearnedIntercept()
-    assert li.pf.preset == "lattice"
-    x_lo, x_hi, y_max = working_area(get_preset("lattice"))
+@pytest.mark.parametrize("preset", ["grid", "lattice", "delay"])
+def test_shipped_policy(preset):
+    assert DEFAULT_POLICY.replace("{preset}", preset) == shipped_policy(preset)
+    li = LearnedIntercept(preset=preset, v_max=get_preset(preset).v_max)
+    assert li.policy_path == resolve_path(f"package:intercept-{preset}.policy")
+    assert li.pf.preset == preset
+    x_lo, x_hi, y_max = working_area(get_preset(preset))
     np.testing.assert_allclose(li.lo[:2], [x_lo, 0.0])
     np.testing.assert_allclose(li.hi[:2], [x_hi, y_max])
-    assert li.invocation(rolling_at_robot(d=3.0, speed=2.0))
+    assert li.invocation(rolling_at_robot(d=-x_lo / 2, speed=0.4)), li.why

@@ -143,15 +143,22 @@ def test_bench_tree_reports_percentiles():
     r = bench_tree(episodes=5)
     assert r["ticks"] > 5 and r["episodes"] == 5
     assert 0 < r["tick_us_p50"] <= r["tick_us_p90"] <= r["tick_us_p99"] <= r["tick_us_max"]
-    assert r["target_us_p99"] == 200.0
+    assert r["target_us_p99"] == 2000.0
     assert r["policy"] == "shipped" or r["policy"].startswith("stand-in")
     assert sum(r["in_control"].values()) == pytest.approx(1.0, abs=1e-3)
     assert np.isfinite(r["tick_us_mean"])
-    assert r["decisions"] > 5 and r["decision_depth"] == 3
+    assert r["decisions"] > 5 and r["decision_depths"] == [3, 4]
     assert r["decision_target_us_p99"] == 2000.0
-    for k in (0, 3):
+    assert r["floor_physics_steps_per_s"] > 0
+    for k in (0, 3, 4):
         p50, p99 = r[f"decision_us_p50_depth{k}"], r[f"decision_us_p99_depth{k}"]
         assert 0 < p50 <= p99 <= r[f"decision_us_max_depth{k}"]
+        steps = r[f"decision_cpu_p99_depth{k}_in_floor_steps"]
+        assert steps == pytest.approx(
+            r[f"decision_cpu_us_p99_depth{k}"] * 1e-6 * r["floor_physics_steps_per_s"]
+        )
+    # a deeper search costs more: 8 times the leaves
+    assert r["decision_cpu_p99_depth4_in_floor_steps"] > r["decision_cpu_p99_depth3_in_floor_steps"]
 
 
 def test_truth_source_predicts_to_command_time():

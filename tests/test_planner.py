@@ -160,6 +160,41 @@ def test_a_rollout_is_the_simulators_steps_bit_for_bit():
     assert outcomes == {RUNNING, INTERCEPT, CONTACT}
 
 
+def test_a_leaf_rollout_out_of_reach_is_the_full_rollout_but_the_heading():
+    """The leaves' fast rollout: where the ball stays out of reach it gives the full rollout's
+    position, velocity and ball to the last bit; where the ball comes within reach (the touches
+    and the near passes) it declines, so the planner rolls that leaf out in full."""
+    from tribots.core.constants import BALL_RADIUS, ROBOT_RADIUS
+    from tribots.core.planner import rollout_out_of_reach
+
+    REACH = ROBOT_RADIUS + BALL_RADIUS  # noqa: N806 - the touch test's radius
+
+    obs = np.concatenate([rows(50), contact_state()[None, :]])
+    taken = declined = 0
+    moved = [RX, RY, RVX, RVY, BX, BY, BSPEED]
+    for s in obs:
+        for a in range(8):
+            ax, ay = action_acceleration(a, s[BUX], s[BUY])
+            full, fast, sims = s.copy(), s.copy(), s.copy()
+            o = rollout_action(full, ax, ay, V_MAX, HOLD_STEPS)
+            cx, cy = clip_acceleration(ax, ay)
+            nearest = math.inf  # the ball's nearest approach to the centre, step by step
+            for _ in range(HOLD_STEPS):
+                done = physics_step(sims, cx, cy, V_MAX) != RUNNING
+                nearest = min(nearest, math.hypot(sims[BX] - sims[RX], sims[BY] - sims[RY]))
+                if done:
+                    break
+            if rollout_out_of_reach(fast, ax, ay, V_MAX, HOLD_STEPS):
+                taken += 1
+                assert o == RUNNING and nearest > REACH
+                np.testing.assert_array_equal(fast[moved], full[moved])
+                assert fast[HEADING] == s[HEADING]
+            else:
+                declined += 1
+                assert nearest <= REACH * (1 + 1e-9)
+    assert taken > 0 and declined > 0
+
+
 @pytest.mark.parametrize("mirror", [True, False])
 def test_depth_zero_is_the_greedy_policy(mirror):
     m = small_map()

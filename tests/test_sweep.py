@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from tribots.cli import main
+from tribots.core.report import pct
 from tribots.learning.sweep import (
     SweepError,
     expand,
@@ -184,6 +185,18 @@ def test_a_sweep_writes_a_record_and_policy_per_run_and_figures_per_group(swept)
     assert f["std"] == pytest.approx(abs(rates[0] - rates[1]) / math.sqrt(2))
     assert json.loads((out / "summary.json").read_text())["groups"][0]["group"] == group["group"]
     assert not list(out.rglob("*.tmp"))
+
+
+def test_the_markdown_summary_gives_each_group_its_mean_over_the_seeds(swept):
+    out, summary = swept
+    (group,) = summary["groups"]
+    lines = (out / "summary.md").read_text().splitlines()
+    (row,) = [ln for ln in lines if f"(`{group['experiment']}`)" in ln]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    f = group["figures"]["intercept"]
+    assert cells[1] == "steps=20000" and cells[2] == "2"
+    assert cells[3].startswith(f"**{pct(f['mean'])}** ± {pct(f['std'])}")
+    assert cells[6] == "36.0% / 70.0% / —"  # the paper's lattice figures beside ours
 
 
 def test_a_second_call_runs_nothing(swept):

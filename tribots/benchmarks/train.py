@@ -4,6 +4,8 @@ import multiprocessing as mp
 import os
 
 from sim.presets import get_preset
+from tribots.benchmarks.floor import physics_floor
+from tribots.core.planner import HOLD_STEPS
 from tribots.learning.train import paper_map, train
 
 
@@ -25,11 +27,17 @@ def bench_train(steps: int = 5_000_000) -> dict:
     """Transitions per second of trajectory-mode Q-learning on ``lattice`` (paper lattice map).
 
     One core: one run. Two cores: two independent runs started together (as
-    ``tribots experiment`` runs them), their rates added.
+    ``tribots experiment`` runs them), their rates added. Beside them, the bare physics rate of
+    the same run (:mod:`tribots.benchmarks.floor`) and the share of it training reaches: a
+    transition is 24 physics steps, so 1 M/s needs a floor of at least 24 M steps/s.
     """
+    floor = physics_floor()
     one = _train_rate(steps, 1)
     result = {
         "transitions_per_s": one,
+        "floor_physics_steps_per_s": floor,
+        # a transition is an action held HOLD_STEPS physics steps: the share of the bare rate
+        "physics_share_of_floor": one * HOLD_STEPS / floor,
         "preset": "lattice",
         "map": "lattice 17x11x12x12x6, mirrored",
         "mode": "trajectory",

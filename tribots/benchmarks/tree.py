@@ -3,15 +3,17 @@ decision of the learned intercept planning ``lookahead`` actions ahead.
 
 A tick is what the control loop spends deciding each 40 ms cycle:
 ``TreeTicker.tick(world)``. The world states are the true states of ``lattice`` test
-episodes (the scenario runner's), so the mix of behaviours in control is the real one. If the
+episodes (the scenario runner's), so the mix of behaviours in control is the real one; the
+default tree's learned intercept plans 3 actions ahead at every tick it is in control. If the
 shipped policy file is missing, a stand-in of the same map shape is trained for a moment (the
 cost of a tick does not depend on the weights) and the result says so.
 
-A decision (a ``LearnedIntercept.command`` that decides, every 0.24 s while it is in control)
-is timed on the states (a rolling ball) the planning policy decides on in ``lattice`` test
-episodes, greedy (depth 0: the
-floor) and at ``depth`` alternately on each state, so that both see the same machine; in wall
-time, and in the thread's CPU time, which a busy machine's preemptions do not inflate.
+A decision (one ``LearnedIntercept.command`` that decides) is timed on the states (a rolling
+ball) a policy planning 3 ahead decides on in ``lattice`` test episodes: greedy (depth 0)
+and at depths 3 and 4, in turn on each state, so that all see the same machine; in wall time,
+and in the thread's CPU time, which a busy machine's preemptions do not inflate. Beside them,
+the machine's bare physics rate in the same run (:mod:`tribots.benchmarks.floor`) and each
+decision's p99 in those steps, which does not change with the machine's speed.
 """
 
 import platform
@@ -21,6 +23,7 @@ import numpy as np
 
 from sim.cases import DEFAULT_TEST_SEED
 from sim.presets import get_preset
+from tribots.benchmarks.floor import physics_floor
 
 
 def _stand_in_policy(path) -> None:
@@ -54,21 +57,24 @@ def decision_states(policy_path, depth: int, cases: int, seed: int) -> np.ndarra
     return np.concatenate(seen)
 
 
-def bench_decision(policy_path, depth: int = 3, cases: int = 200, seed: int = DEFAULT_TEST_SEED):
-    """p50/p99 of a deciding ``LearnedIntercept.command`` at depth 0 and at ``depth`` (us)."""
+def bench_decision(
+    policy_path, depths: tuple[int, ...] = (3, 4), cases: int = 200, seed: int = DEFAULT_TEST_SEED
+):
+    """p50/p99 of a deciding ``LearnedIntercept.command`` at depth 0 and at each of ``depths``
+    (us), on the states a policy planning ``depths[0]`` ahead decides on."""
     from behaviours.learned import LearnedIntercept
     from sim.truth import world_state_from_row
     from tribots.core.state import BSPEED
 
     v_max = get_preset("lattice").v_max
-    rows = decision_states(policy_path, depth, cases, seed)
+    rows = decision_states(policy_path, depths[0], cases, seed)
     worlds = [world_state_from_row(s, 0.0) for s in rows if s[BSPEED] > 0.0]
+    levels = (0, *depths)
     deciders = [
-        LearnedIntercept(policy=policy_path, gated=False, lookahead=k, v_max=v_max)
-        for k in (0, depth)
+        LearnedIntercept(policy=policy_path, gated=False, lookahead=k, v_max=v_max) for k in levels
     ]
-    wall = np.zeros((2, len(worlds)))
-    cpu = np.zeros((2, len(worlds)))
+    wall = np.zeros((len(levels), len(worlds)))
+    cpu = np.zeros((len(levels), len(worlds)))
     clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     for i, w in enumerate(worlds):
         for j, b in enumerate(deciders):
@@ -78,28 +84,35 @@ def bench_decision(policy_path, depth: int = 3, cases: int = 200, seed: int = DE
             b.command(w)
             wall[j, i] = clock() - t0
             cpu[j, i] = cpu_clock() - c0
-    out = {}
-    for j, k in enumerate((0, depth)):
+    # the numba roofline of the same run: each decision's p99 in bare physics steps, which
+    # does not change with the machine's speed
+    floor = physics_floor()
+    out: dict = {"floor_physics_steps_per_s": floor}
+    for j, k in enumerate(levels):
         us = wall[j] / 1e3
         out[f"decision_us_p50_depth{k}"] = float(np.percentile(us, 50))
         out[f"decision_us_p99_depth{k}"] = float(np.percentile(us, 99))
         out[f"decision_us_max_depth{k}"] = float(us.max())
         # the thread's CPU time leaves out the time the machine ran something else
         out[f"decision_cpu_us_p99_depth{k}"] = float(np.percentile(cpu[j] / 1e3, 99))
+        out[f"decision_cpu_p99_depth{k}_in_floor_steps"] = float(
+            np.percentile(cpu[j], 99) / 1e9 * floor
+        )
     out["decision_target_us_p99"] = 2000.0
     out["decisions"] = len(worlds)
-    out["decision_depth"] = depth
+    out["decision_depths"] = list(depths)
     return out
 
 
 def bench_tree(episodes: int = 400, seed: int = DEFAULT_TEST_SEED) -> dict:
     """Per-tick cost of the default tree (``tick_us_p99`` and friends) over ``episodes``, and
-    the learned decision's at depth 0 and 3 (``decision_us_p99_depth3``) over up to 200."""
+    the learned decision's at depth 0, 3 and 4 (``decision_us_p99_depth3``) over up to 200."""
     import tempfile
     from pathlib import Path
 
     from behaviours.base import package_data
     from behaviours.config import DEFAULT_TREE, load_config
+    from behaviours.learned import DEFAULT_POLICY
     from behaviours.trees import preset_defaults
     from tribots.evaluation.scenario import run_scenarios
 
@@ -111,7 +124,7 @@ def bench_tree(episodes: int = 400, seed: int = DEFAULT_TEST_SEED) -> dict:
             stand_in = Path(tmp) / "stand-in.policy"
             _stand_in_policy(stand_in)
             text = (package_data() / "default-tree.toml").read_text()
-            text = text.replace("package:intercept-lattice.policy", stand_in.as_posix())
+            text = text.replace(DEFAULT_POLICY, stand_in.as_posix())
             tree_file = Path(tmp) / "tree.toml"
             tree_file.write_text(text)
             cfg = load_config(tree_file)
@@ -132,7 +145,9 @@ def bench_tree(episodes: int = 400, seed: int = DEFAULT_TEST_SEED) -> dict:
         "tick_us_p99": float(np.percentile(us, 99)),
         "tick_us_max": float(us.max()),
         "tick_us_mean": float(us.mean()),
-        "target_us_p99": 200.0,
+        # the default tree plans 3 actions ahead every cycle the learned intercept is in
+        # control, so a tick's budget is a depth-3 decision's
+        "target_us_p99": 2000.0,
         "ticks": int(us.size),
         "episodes": episodes,
         "preset": preset.name,

@@ -18,7 +18,7 @@ from tribots.core.constants import (
 )
 from tribots.core.state import CONTACT, INTERCEPT, RUNNING
 
-__all__ = ["body_distance", "touch_outcome"]
+__all__ = ["body_distance", "out_of_reach", "touch_outcome"]
 
 _TOUCH_RADIUS_SQ = (ROBOT_RADIUS + BALL_RADIUS) ** 2 * (1.0 + 1e-9)
 
@@ -37,6 +37,16 @@ def body_distance(cx: float, cy: float) -> tuple[float, bool]:
         return r - ROBOT_RADIUS, False
     dy = abs(cy) - FACE_HALF_WIDTH
     return math.sqrt((cx - FACE_X) ** 2 + dy * dy), False
+
+
+@njit(cache=True)
+def out_of_reach(dx: float, dy: float) -> bool:
+    """The ball centre at ``(dx, dy)`` from the robot centre cannot touch the body.
+
+    No body point is farther than ``ROBOT_RADIUS`` from the centre, so beyond
+    ``ROBOT_RADIUS + BALL_RADIUS`` no heading can make it touch: the cheap test that lets the
+    touch test (and a planner) skip the trigonometry."""
+    return dx * dx + dy * dy > _TOUCH_RADIUS_SQ
 
 
 @njit(cache=True)
@@ -60,7 +70,7 @@ def touch_outcome(
     """
     dx = bx - rx
     dy = by - ry
-    if dx * dx + dy * dy > _TOUCH_RADIUS_SQ:
+    if out_of_reach(dx, dy):
         return RUNNING
     c = math.cos(heading)
     sn = math.sin(heading)

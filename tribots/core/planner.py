@@ -17,7 +17,9 @@ that ended needs no deeper search; and once an action intercepts at once, its si
 searched when no other value can beat it (``q_max`` bounds every leaf value).
 
 The search is an explicit depth-first stack (no recursion, nothing allocated per decision):
-``8 + 64 + ... + 8 ** depth`` rollouts of 24 physics steps, about 14,000 steps at depth 3.
+``8 + 64 + ... + 8 ** depth`` rollouts of 24 physics steps, about 14,000 steps at depth 3. The
+leaves, seven in eight of them, skip the heading while the ball is out of reach
+(:func:`rollout_out_of_reach`): the same plan at about half the time.
 """
 
 import math
@@ -26,8 +28,8 @@ import numpy as np
 from numba import njit
 
 from tribots.core.approx import FunctionMap, features, q_values
-from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS
-from tribots.core.contact import touch_outcome
+from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS, PHYSICS_DT
+from tribots.core.contact import out_of_reach, touch_outcome
 from tribots.core.mdp import (
     FAIL_VALUE,
     GAMMA,
@@ -42,7 +44,7 @@ from tribots.core.mdp import (
     mirror_action,
     row_mdp_state,
 )
-from tribots.core.model import clip_acceleration, motion
+from tribots.core.model import ball_roll_step, clip_acceleration, motion, robot_velocity_step
 from tribots.core.state import (
     BSPEED,
     BUX,
@@ -69,6 +71,7 @@ __all__ = [
     "plan_row",
     "planned_actions",
     "rollout_action",
+    "rollout_out_of_reach",
     "working_area_of",
 ]
 
@@ -119,6 +122,34 @@ def rollout_action(s: np.ndarray, ax: float, ay: float, v_max: float, steps: int
         rx, ry, vx, vy, h, w, bx, by, sp
     )  # fmt: skip
     return o
+
+
+@njit(cache=True)
+def rollout_out_of_reach(s: np.ndarray, ax: float, ay: float, v_max: float, steps: int) -> bool:
+    """:func:`rollout_action` without the heading, for a leaf: True if the ball stayed out of
+    reach of the body all ``steps`` steps (``s`` then holds the same position, velocity and ball
+    as ``rollout_action`` gives; heading and omega are left stale), False as soon as it comes
+    within reach (``s`` is then half-stepped: roll out again from the parent).
+
+    A leaf's value reads the MDP state, which has no heading, and the heading matters to the
+    touch test only within reach; so most leaves skip the orientation controller's arctangent,
+    which is most of a physics step's time."""
+    ax, ay = clip_acceleration(ax, ay)
+    ux = s[BUX]
+    uy = s[BUY]
+    rx, ry, vx, vy, bx, by, sp = s[RX], s[RY], s[RVX], s[RVY], s[BX], s[BY], s[BSPEED]
+    for _ in range(steps):
+        # motion()'s robot and ball updates, operation for operation
+        vx, vy = robot_velocity_step(vx, vy, ax, ay, v_max)
+        rx += vx * PHYSICS_DT
+        ry += vy * PHYSICS_DT
+        sp, d = ball_roll_step(sp)
+        bx = bx + ux * d
+        by = by + uy * d
+        if not out_of_reach(bx - rx, by - ry):
+            return False
+    s[RX], s[RY], s[RVX], s[RVY], s[BX], s[BY], s[BSPEED] = rx, ry, vx, vy, bx, by, sp
+    return True
 
 
 @njit(cache=True)
@@ -200,7 +231,13 @@ def plan_row(
             ax, ay = action_acceleration(a, ux, uy)
             child = stack[lvl + 1]
             child[:] = stack[lvl]
-            o = rollout_action(child, ax, ay, v_max, HOLD_STEPS)
+            leaf = lvl + 1 == depth
+            if leaf and rollout_out_of_reach(child, ax, ay, v_max, HOLD_STEPS):
+                o = RUNNING
+            else:
+                if leaf:
+                    child[:] = stack[lvl]
+                o = rollout_action(child, ax, ay, v_max, HOLD_STEPS)
             if o == INTERCEPT:
                 v = INTERCEPT_VALUE
             elif o == CONTACT:
@@ -209,7 +246,7 @@ def plan_row(
                 row_mdp_state(child, x)
                 if leaves_working_area(x, x_lo, x_hi, y_max):
                     v = FAIL_VALUE
-                elif lvl + 1 == depth:
+                elif leaf:
                     v = STEP_REWARD + GAMMA * _leaf_value(
                         child, kind, knots, counts, strides, W, mirror, x, idx, w, q
                     )

@@ -53,6 +53,7 @@ class _Delays:
     observation_delay_cycles: int
     v_max: float
     max_time: float
+    name: str
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,8 @@ class ControllerConfig:
     observation_delay_cycles: int = 0
     v_max: float = 2.5
     horizon: float = 3.0
+    preset: str = "lattice"
+    """The preset the robot side runs as (a simulator states it): names the shipped policy."""
     """Latest meeting time the planning behaviours consider (s)."""
     compensate: bool = True
     """The world model predicts to command time; False: the estimate at the frame's time."""
@@ -96,6 +99,8 @@ class ControllerConfig:
             observation_delay_cycles=int(sim.observation_delay_cycles),
             v_max=float(sim.v_max),
             horizon=float(sim.max_time),
+            # a welcome's sim info names its preset ``preset``; a Preset itself, ``name``
+            preset=str(getattr(sim, "preset", None) or sim.name),
             **kw,
         )
 
@@ -132,7 +137,11 @@ class ControllerConfig:
 
     def _delays(self) -> _Delays:
         return _Delays(
-            self.command_delay_cycles, self.observation_delay_cycles, self.v_max, self.horizon
+            self.command_delay_cycles,
+            self.observation_delay_cycles,
+            self.v_max,
+            self.horizon,
+            self.preset,
         )
 
     def build_tree(self) -> Behaviour:
@@ -152,9 +161,9 @@ class ControllerConfig:
             return catch_alone(d)
         k = self.lookahead or 0
         if self.policy == "learned":
-            from behaviours.learned import DEFAULT_POLICY
+            from behaviours.learned import shipped_policy
 
-            return learned_alone(DEFAULT_POLICY, lookahead=k, v_max=self.v_max)
+            return learned_alone(shipped_policy(self.preset), lookahead=k, v_max=self.v_max)
         return learned_alone(Path(self.policy), lookahead=k, v_max=self.v_max)
 
 

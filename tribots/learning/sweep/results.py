@@ -13,6 +13,7 @@ from tribots.learning.sweep.stats import INTERVAL, describe
 
 CSV_NAME = "runs.csv"
 JSON_NAME = "summary.json"
+MARKDOWN_NAME = "summary.md"
 _RUN_COLUMNS = ("bumps", "timeouts", "transitions_per_s", "run_seconds", "policy_file")
 
 
@@ -78,6 +79,64 @@ def write_results(out: Path, summary: dict, runs: list[Run], records: list[dict]
 
     write_atomic(out / CSV_NAME, csv_text(runs, records).encode())
     write_atomic(out / JSON_NAME, json.dumps(finite(summary), indent=2).encode())
+    write_atomic(out / MARKDOWN_NAME, markdown(summary).encode())
+
+
+def markdown(summary: dict) -> str:
+    """The groups as a Markdown table beside the paper's figures: what ``docs/experiments``
+    shows, each figure the mean over the seeds with its spread."""
+    from tribots.learning.experiments import CONTACT_EXPERIMENTS, PAPER_EXPERIMENTS
+
+    paper = {e.key: e for e in (*PAPER_EXPERIMENTS, *CONTACT_EXPERIMENTS)}
+    lines = [
+        "| experiment | set | seeds | intercept: mean ± sd [95% interval] (min–max) | contact "
+        "| mean time | paper: intercept / contact / time |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g in summary["groups"]:
+        label = ", ".join(f"{k}={value_text(v)}" for k, v in g["set"].items()) or "—"
+        f = g["figures"]
+        exp = paper.get(g["experiment"])
+        figs = exp.paper if exp is not None else {}
+        ref = " / ".join(
+            _pct(figs[k])
+            if k in figs and k != "mean_time"
+            else (_sec3(figs[k]) if k in figs else "—")
+            for k in ("intercept", "contact", "mean_time")
+        )
+        lines.append(
+            f"| {exp.title if exp else g['experiment']} (`{g['experiment']}`) | {label} "
+            f"| {len(g['seeds'])} | {_md_spread(f['intercept'], _pct)} "
+            f"| {_md_mean(f['contact'], _pct)} | {_md_mean(f['mean_time'], _sec3)} | {ref} |"
+        )
+    lines += [
+        "",
+        f"{summary['runs']} runs; each scored on {summary['groups'][0]['cases']:,} test cases "
+        f"(seed {summary['groups'][0]['test_seed']}). {summary['interval']}."
+        if summary["groups"]
+        else "no runs",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _md_mean(s: dict, fmt) -> str:
+    if s["n"] == 0:
+        return "—"
+    if s["std"] is None:
+        return fmt(s["mean"])
+    return f"{fmt(s['mean'])} ± {fmt(s['std'])}"
+
+
+def _md_spread(s: dict, fmt) -> str:
+    if s["n"] == 0:
+        return "—"
+    if s["std"] is None:
+        return f"{fmt(s['mean'])} (one seed)"
+    lo, hi = s["ci95"]
+    return (
+        f"**{fmt(s['mean'])}** ± {fmt(s['std'])} [{fmt(lo)}, {fmt(hi)}] "
+        f"({fmt(s['min'])}–{fmt(s['max'])})"
+    )
 
 
 def table(summary: dict) -> str:
@@ -101,7 +160,7 @@ def table(summary: dict) -> str:
         lines.append(f"  contact      {_spread(f['contact'], _pct)}")
         lines.append(f"  mean time    {_spread(f['mean_time'], _sec3)}")
         lines.append(f"  training     {_spread(f['train_seconds'], _sec1)}")
-    lines += ["", f"wrote {summary['csv']} and {summary['json']}"]
+    lines += ["", f"wrote {summary['csv']}, {summary['json']} and {MARKDOWN_NAME} beside them"]
     return "\n".join(lines)
 
 
