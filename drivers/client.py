@@ -35,6 +35,11 @@ DRAIN_BUDGET_S = 0.01
 """Longest time one poll spends reading messages before it returns what it has."""
 
 
+EARLY_RECORDS_MAX = 10_000
+"""Messages kept for a recorder not yet attached (about 7 minutes of frames): a run attaches
+its recorder within a second or two; the rest would be counted as ``early_dropped``."""
+
+
 class Driver:
     """The controller's end of the link to one robot-side peer."""
 
@@ -51,6 +56,7 @@ class Driver:
         rebuild_after: float = 2.0,
         recorder=None,
         clock: Callable[[], float] = time.monotonic,
+        keep_for_recorder: bool = False,
     ) -> None:
         self.clock = clock
         """The driver's time source (a test passes a fake one to check the staleness limit)."""
@@ -63,6 +69,11 @@ class Driver:
         self.heartbeat_s = heartbeat_s
         self.rebuild_after = rebuild_after
         self.recorder = recorder
+        self._early: list[tuple[str, dict]] | None = (
+            [] if keep_for_recorder and recorder is None else None
+        )
+        """What a recorder attached later must log (``attach_recorder``), in order: a run
+        learns from the welcome how to name its log, after frames may have come."""
         self.drops = P.DropCounter("controller", log)
         self.counts: Counter[str] = Counter()
         self.welcome: P.Welcome | None = None
@@ -212,8 +223,7 @@ class Driver:
         if d is None:
             return None
         self.counts["cmd"] += 1
-        if self.recorder is not None:
-            self.recorder.record("cmd", d)
+        self._record("cmd", d)
         return self._cmd_seq
 
     def reset(
@@ -226,8 +236,7 @@ class Driver:
         d = self._send(P.Reset(self._reset_seq, state, case))
         if d is None:
             return None
-        if self.recorder is not None:
-            self.recorder.record("reset", d)
+        self._record("reset", d)
         return self._reset_seq
 
     def ping(self) -> int | None:
@@ -254,8 +263,7 @@ class Driver:
                 self.last_frame = f
                 self.last_frame_wire = self._pending_wire
                 self.counts["frame"] += 1
-                if self.recorder is not None:
-                    self.recorder.record("frame", self._pending_wire)
+                self._record("frame", self._pending_wire)
                 return f
             left = deadline - now
             if left <= 0 or self._poller is None:
@@ -317,8 +325,7 @@ class Driver:
                     msg.kind,
                     msg.mode,
                 )
-            if self.recorder is not None:
-                self.recorder.record("welcome", d)
+            self._record("welcome", d)
             return
         if isinstance(msg, P.Error):
             self.last_error = msg
@@ -355,20 +362,37 @@ class Driver:
                 "stopped" if msg.motors_stopped else "running",
                 msg.reason,
             )
-            if self.recorder is not None:
-                self.recorder.record("status", d)
+            self._record("status", d)
         elif isinstance(msg, P.Ping):
             self._send(P.Pong(msg.seq, msg.t, self.drops.total))
         elif isinstance(msg, P.Pong):
             self.last_pong = msg
+
+    def attach_recorder(self, recorder) -> None:
+        """Log to ``recorder`` from now on, after everything kept since the driver opened
+        (with ``keep_for_recorder``): nothing the link delivered is missing from the log."""
+        for kind, d in self._early or ():
+            recorder.record(kind, d)
+        if self.counts["early_dropped"]:
+            recorder.record("event", {"event": "early_dropped", "n": self.counts["early_dropped"]})
+        self._early = None
+        self.recorder = recorder
+
+    def _record(self, kind: str, d: dict) -> None:
+        if self.recorder is not None:
+            self.recorder.record(kind, d)
+        elif self._early is not None:
+            if len(self._early) < EARLY_RECORDS_MAX:
+                self._early.append((kind, d))
+            else:
+                self.counts["early_dropped"] += 1
 
     def _skip_pending(self) -> None:
         """Drop the frame waiting to be handed out, counted and recorded as skipped."""
         if self._pending is None:
             return
         self.counts["superseded"] += 1
-        if self.recorder is not None:
-            self.recorder.record("frame_skipped", self._pending_wire)
+        self._record("frame_skipped", self._pending_wire)
         self._pending = None
 
     def _service(self, now: float) -> None:
@@ -383,8 +407,7 @@ class Driver:
                     "controller: link stale: nothing from the robot side for %.0f ms",
                     (now - self._last_rx) * 1000,
                 )
-                if self.recorder is not None:
-                    self.recorder.record("event", {"event": "stale"})
+                self._record("event", {"event": "stale"})
             if not self.replaced and now - self._last_hello >= self.hello_interval:
                 if now - self._stale_since >= self.rebuild_after:
                     self._rebuild()
@@ -393,8 +416,7 @@ class Driver:
         else:
             if self._was_stale:
                 log.info("controller: link fresh")
-                if self.recorder is not None:
-                    self.recorder.record("event", {"event": "fresh"})
+                self._record("event", {"event": "fresh"})
             self._stale_since = None
             if now - self._last_tx >= self.heartbeat_s:
                 self.ping()

@@ -451,6 +451,46 @@ def test_a_frame_waiting_when_the_driver_closes_is_still_in_the_log(fake, tmp_pa
     assert ("frame_skipped", 1) in kinds and d.stats()["superseded"] == 1
 
 
+def test_what_came_before_the_recorder_is_in_the_log_in_order(fake, tmp_path):
+    """A run attaches its recorder once the welcome has named the robot side, and frames may
+    have come and been superseded by then: the driver keeps them and the log starts with the
+    welcome, the skipped frames and the frame handed out, in the order they came."""
+    path = tmp_path / "run.log"
+    d = Driver(fake.endpoint, keep_for_recorder=True).open()
+    try:
+        fake.accept(d)
+        for k in (1, 2, 3):
+            fake.send(fake.frame(k))
+        end = time.monotonic() + T
+        got = None
+        while got is None and time.monotonic() < end:  # 1 and 2 superseded unless read in time
+            got = d.poll(0.01)
+        while got is not None and got.sensor.seq < 3 and time.monotonic() < end:
+            got = d.poll(0.01) or got
+        d.attach_recorder(Recorder(path, {"controller": "test"}))
+        fake.send(fake.frame(4))
+        assert d.wait_frame(T) is not None
+    finally:
+        d.close()
+    records = [(r["k"], r["m"].get("seq")) for r in read_log(path).records]
+    assert records[0][0] == "welcome"
+    frames = [(k, seq) for k, seq in records if k in ("frame", "frame_skipped")]
+    assert [seq for _, seq in frames] == [1, 2, 3, 4]  # every frame, once, in order
+    st = d.stats()
+    assert len(frames) == st["frames"] + st["superseded"]
+
+
+def test_without_keep_for_recorder_nothing_is_kept(fake):
+    d = Driver(fake.endpoint).open()
+    try:
+        fake.accept(d)
+        fake.send(fake.frame(1))
+        assert d.wait_frame(T) is not None
+        assert d._early is None
+    finally:
+        d.close()
+
+
 def test_replay_compares_nothing_for_a_frame_the_loop_braked_on(tmp_path):
     """The first frame of a run can reach a loop whose link is stale by then: the loop brakes
     (frame_seq -1) instead of acting on it; that is no difference of the controller."""

@@ -229,7 +229,9 @@ def run_job(
                 endpoint = o.backend
             data["endpoint"] = endpoint
             stop.check()
-            driver, first = connect(endpoint, curve_dir=o.curve, stop=stop)
+            driver, first = connect(
+                endpoint, curve_dir=o.curve, stop=stop, keep_for_recorder=bool(o.record)
+            )
             w = driver.welcome
             data["robot_side"] = {"name": w.name, "kind": w.kind, "mode": w.mode}
             if w.sim is not None and opts.preset and w.sim.preset != preset.name:
@@ -244,7 +246,7 @@ def run_job(
             data["controller"] = config.describe()
             data["controller_args"] = config.as_args()
             if o.record:
-                driver.recorder = _recorder(o.record, driver, config, o)
+                driver.attach_recorder(_recorder(o.record, driver, config, o))
             controller = Controller(config)
             lockstep = w.mode == "lockstep"
             episodes = "reset" in w.capabilities
@@ -329,7 +331,6 @@ def run_job(
 
 def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -> Any:
     """A log for ``tribots replay``: its header names the controller and how it was made."""
-    from drivers import protocol as P
     from drivers.record import Recorder
     from tribots.runtime.controller import STEP_FACTORY
 
@@ -340,11 +341,7 @@ def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -
         "robot_side": driver.welcome.name,
         "scenario": o.scenario,
     }
-    rec = Recorder(path, meta)
-    rec.record("welcome", P.to_wire(driver.welcome, driver.version))
-    if driver.last_frame_wire is not None:  # the first frame came before the recorder
-        rec.record("frame", driver.last_frame_wire)
-    return rec
+    return Recorder(path, meta)  # the driver writes what came before it (attach_recorder)
 
 
 def _results(hook: Any) -> dict[str, Any]:

@@ -122,8 +122,10 @@ def connect(
     recorder: Any = None,
     stop: Callable[[], bool] = lambda: False,
     timeout: float = CONNECT_TIMEOUT_S,
+    keep_for_recorder: bool = False,
 ):
-    """A driver with an open session, and the first frame (``(driver, frame)``)."""
+    """A driver with an open session, and the first frame (``(driver, frame)``);
+    ``keep_for_recorder``: the driver keeps what it logs until ``attach_recorder``."""
     from drivers.client import Driver
 
     keys = None
@@ -131,7 +133,9 @@ def connect(
         from drivers.security import load_client_keys
 
         keys = load_client_keys(curve_dir)
-    d = Driver(endpoint, curve=keys, truth=True, recorder=recorder)
+    d = Driver(
+        endpoint, curve=keys, truth=True, recorder=recorder, keep_for_recorder=keep_for_recorder
+    )
     d.open()
     end = time.monotonic() + timeout
     try:
