@@ -79,8 +79,6 @@ class Driver:
         self.welcome: P.Welcome | None = None
         self.version = P.PROTOCOL_VERSION
         self.last_frame: P.Frame | None = None
-        self.last_frame_wire: dict | None = None
-        """The last frame handed out as on the wire (for a recorder attached later)."""
         self.last_status: P.Status | None = None
         self.last_pong: P.Pong | None = None
         self.last_error: P.Error | None = None
@@ -261,7 +259,6 @@ class Driver:
                 f, self._pending = self._pending, None
                 self._last_seq = f.sensor.seq
                 self.last_frame = f
-                self.last_frame_wire = self._pending_wire
                 self.counts["frame"] += 1
                 self._record("frame", self._pending_wire)
                 return f

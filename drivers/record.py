@@ -10,8 +10,9 @@ A log is a sequence of msgpack maps, one per record, with no framing of its own:
 
 Kinds: ``frame`` (a frame handed to the controller), ``frame_skipped`` (a frame superseded by
 a newer one in the same cycle, never seen by the controller), ``cmd`` (a command sent),
-``welcome``, ``status``, ``reset``, ``event`` (``{"event": "stale" | "fresh"}``). ``m`` holds
-the message exactly as on the wire (``docs/protocol.md``).
+``welcome``, ``status``, ``reset``, ``event`` (``{"event": "stale" | "fresh"}``, or
+``{"event": "early_dropped", "n": N}``: N messages came before the recorder was attached, over
+the driver's keep limit). ``m`` holds the message exactly as on the wire (``docs/protocol.md``).
 
 Each record is written with one ``write`` to a file opened for appending, so a crash can only
 cut the last record short; :func:`read_log` returns every whole record and says how many bytes
