@@ -480,6 +480,25 @@ def test_what_came_before_the_recorder_is_in_the_log_in_order(fake, tmp_path):
     assert len(frames) == st["frames"] + st["superseded"]
 
 
+def test_at_most_early_records_max_are_kept_for_a_recorder_and_the_rest_counted(tmp_path):
+    """The keep limit: exactly EARLY_RECORDS_MAX messages before the recorder are all logged;
+    one more is dropped, counted, and the log says how many."""
+    from drivers.client import EARLY_RECORDS_MAX
+
+    for extra, dropped in ((0, 0), (1, 1)):
+        d = Driver("tcp://127.0.0.1:5555", keep_for_recorder=True)
+        for k in range(EARLY_RECORDS_MAX + extra):
+            d._record("frame", {"seq": k})
+        path = tmp_path / f"run{extra}.log"
+        with Recorder(path, {"controller": "test"}) as rec:
+            d.attach_recorder(rec)
+        records = read_log(path).records
+        assert sum(r["k"] == "frame" for r in records) == EARLY_RECORDS_MAX
+        assert d.counts["early_dropped"] == dropped
+        events = [r["m"] for r in records if r["k"] == "event"]
+        assert events == ([{"event": "early_dropped", "n": 1}] if dropped else [])
+
+
 def test_without_keep_for_recorder_nothing_is_kept(fake):
     d = Driver(fake.endpoint).open()
     try:

@@ -828,3 +828,35 @@ def test_timeout_code_is_the_cycle_kernels():
     assert outcome[0] == TIMEOUT
     assert end[0] == 9
     assert first == 12  # 10 steps end inside the third cycle
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_speed_limit_binds_just_over_it_and_not_at_or_under_it(sign):
+    """The velocity step takes its root only where the limit may bind (over 0.9999 of it
+    squared): a speed just under the limit, inside that band, is left alone; one at it too;
+    one just over it is scaled to it, whichever the direction."""
+    from tribots.core.model import robot_velocity_step_dt
+
+    v_max = 2.5
+    for factor, scaled in ((0.99990, False), (0.999999, False), (1.0, False), (1.00001, True)):
+        v = sign * v_max * factor
+        vx, vy = robot_velocity_step_dt(v * 0.6, v * 0.8, 0.0, 0.0, v_max, 0.01)
+        if scaled:
+            assert math.hypot(vx, vy) == pytest.approx(v_max, rel=1e-15)
+            assert math.copysign(1.0, vx) == sign
+        else:
+            assert (vx, vy) == (v * 0.6, v * 0.8)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1.0, -2.5])
+def test_out_of_reach_at_the_touch_radius(angle):
+    """A ball centre just beyond body radius + ball radius cannot touch; at or just inside it
+    the touch test must look (any direction)."""
+    from tribots.core.constants import BALL_RADIUS, ROBOT_RADIUS
+    from tribots.core.contact import out_of_reach
+
+    r = ROBOT_RADIUS + BALL_RADIUS
+    c, s = math.cos(angle), math.sin(angle)
+    assert out_of_reach(r * 1.000001 * c, r * 1.000001 * s)
+    assert not out_of_reach(r * c, r * s)
+    assert not out_of_reach(r * 0.999999 * c, r * 0.999999 * s)
