@@ -347,3 +347,96 @@ def test_sizes_of_a_laid_out_map_are_its_own() -> None:
             parse_sets([STEPS, "layout=contact", "sizes=9x9x9x9x5"]),
             CASES,
         )
+
+
+# -- planned scores (--lookahead) -------------------------------------------------------------
+
+
+def eval_json(capsys, *argv: str) -> dict:
+    rc = main(["eval", "--json", *argv])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    return json.loads(out)
+
+
+def test_lookahead_on_a_finished_sweep_scores_its_policies_as_eval_does_without_training(
+    capsys, swept, tmp_path
+):
+    import shutil
+
+    out = tmp_path / "sweep"
+    shutil.copytree(swept[0], out)
+    runs = tiny_runs()
+    policies = {
+        r.seed: digest(out / json.loads(record_path(out, r).read_text())["policy_file"])
+        for r in runs
+    }
+    planned = run_sweep(runs, out, varied=["steps"], workers=1, lookahead=[1])
+    assert (planned["ran"], planned["skipped"]) == (0, 2)  # nothing trained again
+    assert planned["lookahead"] == [1]
+    rates = []
+    for run in runs:
+        record = json.loads(record_path(out, run).read_text())
+        assert digest(out / record["policy_file"]) == policies[run.seed]
+        # the same figures as `tribots eval --policy FILE --lookahead 1` on the run's test set
+        ev = eval_json(
+            capsys,
+            "--policy",
+            str(out / record["policy_file"]),
+            "--lookahead",
+            "1",
+            "--cases",
+            str(CASES),
+            "--seed",
+            str(run.test_seed),
+        )
+        assert record["intercept_k1"] == ev["intercept"]
+        assert record["contact_k1"] == ev["contact"]
+        assert record["mean_time_k1"] == pytest.approx(ev["mean_time"])
+        assert record["lookahead"]["1"]["intercepts"] == ev["intercepts"]
+        # and planning does change the outcome: this is not the greedy score copied
+        outcome = ("intercepts", "bumps", "timeouts")
+        assert [record["lookahead"]["1"][k] for k in outcome] != [
+            record["score"][k] for k in outcome
+        ], (record["lookahead"]["1"], record["score"])
+        rates.append(record["intercept_k1"])
+    f = planned["groups"][0]["figures"]["intercept_k1"]
+    assert f["mean"] == pytest.approx(sum(rates) / 2)
+    assert (f["min"], f["max"]) == (min(rates), max(rates))
+    rows = list(csv.DictReader(open(out / "runs.csv")))
+    assert [float(r["intercept_k1"]) for r in rows] == pytest.approx(rates)
+    (row,) = [ln for ln in (out / "summary.md").read_text().splitlines() if "(`lattice`)" in ln]
+    cells = [c.strip() for c in row.strip().strip("|").split("|")]
+    assert len(cells) == 8  # the depth's column beside the greedy ones
+    assert cells[7].startswith(f"**{pct(f['mean'])}** ± {pct(f['std'])}")
+    # run again: a record that has the depth is not scored again
+    stamps = [os.stat(record_path(out, r)).st_mtime_ns for r in runs]
+    lines: list[str] = []
+    again = run_sweep(runs, out, varied=["steps"], workers=1, lookahead=[1], progress=lines.append)
+    assert [os.stat(record_path(out, r)).st_mtime_ns for r in runs] == stamps
+    assert not any("planning ahead" in ln for ln in lines)
+    assert again["groups"][0]["figures"]["intercept_k1"] == f
+
+
+@pytest.mark.parametrize("text", ["1", "4", "3,4", "4,1"])
+def test_lookahead_depths_from_one_to_the_planners_limit(text):
+    from tribots.learning.sweep import parse_depths
+
+    assert parse_depths(text) == [int(k) for k in text.split(",")]
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("0", "not in 1..4"),
+        ("5", "not in 1..4"),
+        ("-1", "not in 1..4"),
+        ("x", "not a depth"),
+        ("", "not a depth"),
+        ("3,3", "twice"),
+        ("3,", "not a depth"),
+    ],
+)
+def test_bad_lookahead_depths_are_usage_errors(capsys, tmp_path, text, fragment):
+    assert_usage_error(*sweep_cli(capsys, "--out", str(tmp_path), "--lookahead", text), fragment)
+    assert not (tmp_path / "runs").exists()

@@ -58,6 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run as Ray tasks: ray.init(address=ADDRESS); `local` starts a local instance, "
         "`auto` joins the running cluster (needs tribots[cluster])",
     )
+    p.add_argument(
+        "--lookahead",
+        metavar="K[,K...]",
+        help="also score each run's policy planning K actions ahead on the model (1..4), "
+        "as `tribots eval --lookahead K` does; a finished sweep run again with it scores its "
+        "policies without training them again",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -65,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from tribots.learning.sweep import (
         SweepError,
         expand,
+        parse_depths,
         parse_experiments,
         parse_seeds,
         parse_sets,
@@ -77,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(INSTALL_HINT)
     try:
         sets = parse_sets(args.set)
+        depths = parse_depths(args.lookahead) if args.lookahead is not None else []
         runs = expand(
             parse_experiments(args.experiments), parse_seeds(args.seeds), sets, args.cases
         )
@@ -87,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
             ray=args.ray,
             progress=None if args.quiet else progress_line,
+            lookahead=depths,
         )
     except SweepError as e:
         raise UsageError(str(e)) from None

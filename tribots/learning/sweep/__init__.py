@@ -7,10 +7,12 @@ values runs only what is new.
 """
 
 import contextlib
+import json
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from tribots.core.report import pct
 from tribots.learning.sweep.grid import (
@@ -23,6 +25,14 @@ from tribots.learning.sweep.grid import (
     parse_sets,
 )
 from tribots.learning.sweep.local import local_outputs
+from tribots.learning.sweep.planned import (
+    PlannedScore,
+    has_planned,
+    parse_depths,
+    score_planned,
+    warm_up_planned,
+    with_planned,
+)
 from tribots.learning.sweep.results import (
     CSV_NAME,
     JSON_NAME,
@@ -31,15 +41,22 @@ from tribots.learning.sweep.results import (
     value_text,
     write_results,
 )
-from tribots.learning.sweep.run import warm_up
+from tribots.learning.sweep.run import execute, warm_up
 from tribots.learning.sweep.stats import INTERVAL
-from tribots.learning.sweep.store import load_record, store
+from tribots.learning.sweep.store import (
+    load_record,
+    policy_path,
+    record_path,
+    store,
+    write_atomic,
+)
 
 __all__ = [
     "Run",
     "SweepError",
     "expand",
     "known_parameters",
+    "parse_depths",
     "parse_experiments",
     "parse_seeds",
     "parse_sets",
@@ -55,12 +72,14 @@ def run_sweep(
     workers: int | None = None,
     ray: str | None = None,
     progress: Callable[[str], None] | None = None,
+    lookahead: list[int] | None = None,
 ) -> dict:
     """Execute the runs not yet on disk under ``out``; write and return the summary.
 
     ``varied`` names the parameters the sweep sets (they label the groups). ``workers``
     local processes (default: the cores), or Ray tasks with ``ray`` an address for
-    ``ray.init`` (``local``: a local instance).
+    ``ray.init`` (``local``: a local instance). ``lookahead``: depths at which each run's
+    policy is also scored planning ahead (a record that has a depth's score keeps it).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -76,29 +95,10 @@ def run_sweep(
         f"sweep: {len(runs)} runs, {skipped} already done (skipped), "
         f"{len(todo)} to run on {backend}"
     )
-    if todo:
-        say("sweep: loading the numba kernels (compiled once after an install, then cached)")
-        warm_up(todo)
-    if ray:
-        from tribots.learning.sweep.ray_backend import ray_outputs
-
-        outputs = ray_outputs(todo, ray, workers)
-    else:
-        outputs = local_outputs(todo, workers)
-    t_start = time.perf_counter()
-    # closing: on an interrupt the workers are stopped now, not when the generator is collected
-    with contextlib.closing(outputs):
-        for done, output in enumerate(outputs, 1):
-            record = store(out, output.run, output.record, output.policy)
-            elapsed = time.perf_counter() - t_start
-            left = elapsed / done * (len(todo) - done)
-            p = output.run.param_dict
-            label = "".join(f" {k}={value_text(p[k])}" for k in varied or [])
-            say(
-                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
-                f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
-                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
-            )
+    depths = list(lookahead or [])
+    with _session(ray, workers):
+        _train(todo, out, workers, ray, say, varied or [], skipped)
+        _score_planned(runs, out, depths, workers, ray, say)
     records = []
     for run in runs:
         record = load_record(out, run)
@@ -113,12 +113,96 @@ def run_sweep(
         "backend": backend,
         "seconds": time.perf_counter() - t0,
         "interval": INTERVAL,
+        "lookahead": depths,
         "csv": str(out / CSV_NAME),
         "json": str(out / JSON_NAME),
-        "groups": summarise(runs, records, varied or []),
+        "groups": summarise(runs, records, varied or [], depths),
     }
     write_results(out, summary, runs, records)
     return summary
+
+
+def _train(
+    todo: list[Run],
+    out: Path,
+    workers: int,
+    ray: str | None,
+    say: Callable[[str], None],
+    varied: list[str],
+    skipped: int,
+) -> None:
+    """Train and score the runs not on disk, keeping each as it finishes."""
+    if not todo:
+        return
+    say("sweep: loading the numba kernels (compiled once after an install, then cached)")
+    warm_up(todo)
+    t_start = time.perf_counter()
+    # closing: on an interrupt the workers are stopped now, not when the generator is collected
+    with contextlib.closing(_outputs(execute, todo, workers, ray)) as outputs:
+        for done, output in enumerate(outputs, 1):
+            record = store(out, output.run, output.record, output.policy)
+            elapsed = time.perf_counter() - t_start
+            left = elapsed / done * (len(todo) - done)
+            p = output.run.param_dict
+            label = "".join(f" {k}={value_text(p[k])}" for k in varied)
+            say(
+                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
+                f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
+                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+            )
+
+
+def _session(ray: str | None, workers: int) -> contextlib.AbstractContextManager:
+    """One Ray instance for the sweep's training and planned scores (none locally)."""
+    if not ray:
+        return contextlib.nullcontext()
+    from tribots.learning.sweep.ray_backend import ray_session
+
+    return ray_session(ray, workers)
+
+
+def _outputs(
+    fn: Callable[[Any], Any], jobs: list[Any], workers: int, ray: str | None
+) -> Iterator[Any]:
+    if ray:
+        from tribots.learning.sweep.ray_backend import ray_outputs
+
+        return ray_outputs(jobs, ray, workers, fn)
+    return local_outputs(jobs, workers, fn)
+
+
+def _score_planned(
+    runs: list[Run],
+    out: Path,
+    depths: list[int],
+    workers: int,
+    ray: str | None,
+    say: Callable[[str], None],
+) -> None:
+    """Score every finished run's policy at each depth its record does not have yet."""
+    jobs = []
+    for run in runs:
+        record = load_record(out, run)
+        missing = [k for k in depths if record is not None and not has_planned(record, k)]
+        if missing:
+            policy = policy_path(out, run).read_bytes()
+            jobs += [PlannedScore(run, k, policy) for k in missing]
+    if not jobs:
+        return
+    say(f"sweep: scoring {len(jobs)} policies planning ahead (--lookahead)")
+    warm_up_planned(jobs)
+    t_start = time.perf_counter()
+    with contextlib.closing(_outputs(score_planned, jobs, workers, ray)) as outputs:
+        for done, o in enumerate(outputs, 1):
+            record = with_planned(load_record(out, o.run) or {}, o.lookahead, o.score)
+            write_atomic(record_path(out, o.run), json.dumps(record, indent=2).encode())
+            elapsed = time.perf_counter() - t_start
+            left = elapsed / done * (len(jobs) - done)
+            say(
+                f"sweep: planned {done}/{len(jobs)}: {o.run.experiment} seed {o.run.seed} "
+                f"depth {o.lookahead} intercept {pct(o.score.get('intercept'))}; "
+                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+            )
 
 
 def _clock(s: float) -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tribots.core.report import finite, pct
 from tribots.learning.sweep.grid import Run
+from tribots.learning.sweep.planned import figure_name, planned_figures
 from tribots.learning.sweep.run import FIGURES
 from tribots.learning.sweep.stats import INTERVAL, describe
 
@@ -17,9 +18,12 @@ MARKDOWN_NAME = "summary.md"
 _RUN_COLUMNS = ("bumps", "timeouts", "transitions_per_s", "run_seconds", "policy_file")
 
 
-def summarise(runs: list[Run], records: list[dict], varied: list[str]) -> list[dict]:
+def summarise(
+    runs: list[Run], records: list[dict], varied: list[str], depths: list[int] | None = None
+) -> list[dict]:
     """Per group (in the order of the grid): its parameters, its seeds and each figure's
-    statistics across them."""
+    statistics across them (the greedy ones, and the planned ones at ``depths``)."""
+    names = FIGURES + planned_figures(depths or [])
     groups: dict[str, dict] = {}
     for run, record in zip(runs, records, strict=True):
         g = groups.setdefault(
@@ -40,15 +44,16 @@ def summarise(runs: list[Run], records: list[dict], varied: list[str]) -> list[d
     out = []
     for g in groups.values():
         recs = g.pop("_records")
-        g["figures"] = {f: describe(r.get(f) for r in recs) for f in FIGURES}
+        g["figures"] = {f: describe(r.get(f) for r in recs) for f in names}
         out.append(g)
     return out
 
 
-def csv_text(runs: list[Run], records: list[dict]) -> str:
+def csv_text(runs: list[Run], records: list[dict], depths: list[int] | None = None) -> str:
     """One row per run: its group, parameters, seed and figures."""
     names = sorted({k for run in runs for k in run.param_dict})
-    header = ["experiment", "group", "seed", *names, "cases", "test_seed", *FIGURES, *_RUN_COLUMNS]
+    figures = FIGURES + planned_figures(depths or [])
+    header = ["experiment", "group", "seed", *names, "cases", "test_seed", *figures, *_RUN_COLUMNS]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
@@ -56,7 +61,7 @@ def csv_text(runs: list[Run], records: list[dict]) -> str:
         p = run.param_dict
         score = r.get("score", {})
         row = [run.experiment, run.group, run.seed, *(value_text(p.get(n)) for n in names)]
-        row += [run.cases, run.test_seed, *(value_text(r.get(f)) for f in FIGURES)]
+        row += [run.cases, run.test_seed, *(value_text(r.get(f)) for f in figures)]
         row += [value_text(score.get("bumps")), value_text(score.get("timeouts"))]
         row += [value_text(r.get(k)) for k in _RUN_COLUMNS[2:]]
         w.writerow(row)
@@ -77,7 +82,7 @@ def value_text(v: object) -> object:
 def write_results(out: Path, summary: dict, runs: list[Run], records: list[dict]) -> None:
     from tribots.learning.sweep.store import write_atomic
 
-    write_atomic(out / CSV_NAME, csv_text(runs, records).encode())
+    write_atomic(out / CSV_NAME, csv_text(runs, records, summary.get("lookahead")).encode())
     write_atomic(out / JSON_NAME, json.dumps(finite(summary), indent=2).encode())
     write_atomic(out / MARKDOWN_NAME, markdown(summary).encode())
 
@@ -88,10 +93,12 @@ def markdown(summary: dict) -> str:
     from tribots.learning.experiments import CONTACT_EXPERIMENTS, PAPER_EXPERIMENTS
 
     paper = {e.key: e for e in (*PAPER_EXPERIMENTS, *CONTACT_EXPERIMENTS)}
+    depths = summary.get("lookahead") or []
+    planned_head = "".join(f" depth {k}: intercept / mean time |" for k in depths)
     lines = [
         "| experiment | set | seeds | intercept: mean ± sd [95% interval] (min–max) | contact "
-        "| mean time | paper: intercept / contact / time |",
-        "|---|---|---|---|---|---|---|",
+        f"| mean time | paper: intercept / contact / time |{planned_head}",
+        "|---|---|---|---|---|---|---|" + "---|" * len(depths),
     ]
     for g in summary["groups"]:
         label = ", ".join(f"{k}={value_text(v)}" for k, v in g["set"].items()) or "—"
@@ -108,6 +115,11 @@ def markdown(summary: dict) -> str:
             f"| {exp.title if exp else g['experiment']} (`{g['experiment']}`) | {label} "
             f"| {len(g['seeds'])} | {_md_spread(f['intercept'], _pct)} "
             f"| {_md_mean(f['contact'], _pct)} | {_md_mean(f['mean_time'], _sec3)} | {ref} |"
+            + "".join(
+                f" {_md_spread(f[figure_name('intercept', k)], _pct)} / "
+                f"{_md_mean(f[figure_name('mean_time', k)], _sec3)} |"
+                for k in depths
+            )
         )
     lines += [
         "",
@@ -160,6 +172,11 @@ def table(summary: dict) -> str:
         lines.append(f"  contact      {_spread(f['contact'], _pct)}")
         lines.append(f"  mean time    {_spread(f['mean_time'], _sec3)}")
         lines.append(f"  training     {_spread(f['train_seconds'], _sec1)}")
+        for k in summary.get("lookahead") or []:
+            planned = _spread(f[figure_name("intercept", k)], _pct)
+            lines.append(f"  depth {k}: intercept  {planned}")
+            planned = _spread(f[figure_name("mean_time", k)], _sec3)
+            lines.append(f"  depth {k}: mean time  {planned}")
     lines += ["", f"wrote {summary['csv']}, {summary['json']} and {MARKDOWN_NAME} beside them"]
     return "\n".join(lines)
 
