@@ -13,7 +13,7 @@ import numpy as np
 
 from behaviours.base import Behaviour, usable
 from behaviours.handcoded import DEFAULT_V_MAX, ball_angle
-from behaviours.params import degrees, positive, require
+from behaviours.params import between, degrees, positive, require
 from tribots.core.state import (
     BSPEED,
     BUX,
@@ -46,6 +46,10 @@ class CatchIntercept(Behaviour):
         release_margin: the commitment allows this many degrees more ...
         slow_speed: ... and holds for any ball slower than this (m/s): a ball that comes to
             rest is still catch's to take (the planner handles a ball at rest)
+        max_distance: invocable only for a ball closer than this (m, centre to centre; inf:
+            anywhere): catch as the finisher of another option's approach ...
+        release_distance: ... and committed while the ball is closer than ``max_distance``
+            plus this (m)
         v_max: robot speed limit (m/s)
         horizon: latest meeting time the planner considers (s)
     """
@@ -58,6 +62,8 @@ class CatchIntercept(Behaviour):
         max_angle: float = 180.0,
         release_margin: float = 20.0,
         slow_speed: float = 0.2,
+        max_distance: float = math.inf,
+        release_distance: float = 0.2,
         v_max: float = DEFAULT_V_MAX,
         horizon: float = 3.0,
     ) -> None:
@@ -65,6 +71,8 @@ class CatchIntercept(Behaviour):
         self.max_angle = degrees("max_angle", max_angle)
         self.release_margin = degrees("release_margin", release_margin)
         self.slow_speed = float(slow_speed)
+        self.max_distance = between("max_distance", max_distance, 0.0, math.inf)
+        self.release_distance = between("release_distance", release_distance, 0.0, 10.0)
         require(self.slow_speed >= 0.0, f"slow_speed must be >= 0, got {slow_speed!r}")
         self.v_max = positive("v_max", v_max)
         self.horizon = positive("horizon", horizon)
@@ -94,10 +102,22 @@ class CatchIntercept(Behaviour):
         return False
 
     def invocation(self, world: WorldState) -> bool:
-        return self._ok(world, self.max_angle, 0.0)
+        return self._ok(world, self.max_angle, 0.0) and self._near(world, self.max_distance)
 
     def commitment(self, world: WorldState) -> bool:
-        return self._ok(world, self.max_angle + self.release_margin, self.slow_speed)
+        return self._ok(world, self.max_angle + self.release_margin, self.slow_speed) and (
+            self._near(world, self.max_distance + self.release_distance)
+        )
+
+    def _near(self, world: WorldState, limit: float) -> bool:
+        if limit == math.inf:
+            return True
+        r, b = world.robot, world.ball
+        d = math.hypot(b.x - r.x, b.y - r.y)
+        if d < limit:
+            return True
+        self.why = f"ball is {d:.2f} m away (>= {limit:g})"
+        return False
 
     def command(self, world: WorldState) -> DriveCommand:
         if usable(world) is not None:

@@ -123,6 +123,11 @@ class LearnedIntercept(Behaviour):
         release_speed: committed while the ball rolls at least this fast (m/s) inside the area
         max_distance: invocable only for a ball at most this far (m) from the robot: the final
             approach, where a soft touch is won or lost (inf: anywhere in the area)
+        hand_over_within: hand the ball to the next option once it is closer than this (m,
+            centre to centre) ...
+        hand_over_speed: ... and the robot has matched its velocity (relative speed below this,
+            m/s): the paper's actions (4 m/s^2 held 240 ms) cannot close the last few cm
+            softly, the next option's continuous steering can (0: never hand over)
         gated: false: invocable wherever there is a ball (the policy alone)
         lookahead: actions to plan ahead on the model at each decision (0: greedy; at most 4)
         v_max: robot speed limit (m/s) the plan assumes
@@ -141,6 +146,8 @@ class LearnedIntercept(Behaviour):
         margin: float = 0.05,
         release_speed: float = 0.05,
         max_distance: float = math.inf,
+        hand_over_within: float = 0.0,
+        hand_over_speed: float = 0.0,
         gated: bool = True,
         lookahead: int = 0,
         v_max: float = DEFAULT_V_MAX,
@@ -159,6 +166,8 @@ class LearnedIntercept(Behaviour):
         self.margin = between("margin", margin, 0.0, 0.45)
         self.release_speed = between("release_speed", release_speed, 0.0, math.inf)
         self.max_distance = between("max_distance", max_distance, 0.0, math.inf)
+        self.hand_over_within = between("hand_over_within", hand_over_within, 0.0, 10.0)
+        self.hand_over_speed = between("hand_over_speed", hand_over_speed, 0.0, 10.0)
         require(
             release_speed <= min_speed,
             f"release_speed ({release_speed}) must be <= min_speed ({min_speed}): "
@@ -314,6 +323,8 @@ class LearnedIntercept(Behaviour):
                 why = "ball never seen rolling (no MDP frame)"
             elif not self.gated:
                 return True
+            elif (why := self._handed_over(world)) is not None:
+                pass
             elif s < (lim := self.min_speed if strict else self.release_speed):
                 why = f"ball rolls at {s:.2f} m/s (< {lim:g})"
             else:
@@ -333,6 +344,20 @@ class LearnedIntercept(Behaviour):
                         return True
         self.why = why
         return False
+
+    def _handed_over(self, world: WorldState) -> str | None:
+        """Why the ball is the next option's now (both tests, so it is not taken back)."""
+        r, b = world.robot, world.ball
+        d = math.hypot(b.x - r.x, b.y - r.y)
+        if d >= self.hand_over_within:
+            return None
+        rel = math.hypot(b.vx - r.vx, b.vy - r.vy)
+        if rel >= self.hand_over_speed:
+            return None
+        return (
+            f"ball {d:.2f} m away (< {self.hand_over_within:g}) at {rel:.2f} m/s relative "
+            f"(< {self.hand_over_speed:g}): handed over for the final touch"
+        )
 
     def invocation(self, world: WorldState) -> bool:
         return self._check(world, True)
