@@ -71,31 +71,47 @@ class ThreeWheelKinematics:
     """Distance of the wheels from the centre, L (m)."""
     wheel_radius: float = 0.04
     """r (m)."""
+    wheel_signs: Wheels = (1.0, 1.0, 1.0)
+    """+1 or -1 per wheel: -1 where a motor is mounted (or wired) so that its positive speed
+    turns the robot clockwise; the board's speeds are then negated for that wheel."""
     _inv: tuple[Wheels, Wheels, Wheels] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        m = [
-            (-math.sin(a), math.cos(a), self.base_radius) for a in self.wheel_angles
-        ]  # rows: wheel surface speed from (vx, vy, omega)
-        object.__setattr__(self, "_inv", _inverse3(m))
+        object.__setattr__(self, "_inv", _inverse3(self.matrix()))
+
+    def matrix(self) -> list[Wheels]:
+        """The 3x3 matrix from body velocity (vx, vy, omega) to the board's wheel speeds
+        (rad/s): row i is ``s_i * (-sin theta_i, cos theta_i, L) / r``."""
+        r, big_l = self.wheel_radius, self.base_radius
+        return [
+            (-s * math.sin(a) / r, s * math.cos(a) / r, s * big_l / r)
+            for a, s in zip(self.wheel_angles, self.wheel_signs, strict=True)
+        ]
+
+    def inverse(self) -> tuple[Wheels, Wheels, Wheels]:
+        """The matrix from the board's wheel speeds (rad/s) back to body velocity."""
+        return self._inv
 
     def wheel_speeds(self, vx: float, vy: float, omega: float) -> Wheels:
         """Wheel angular speeds (rad/s) for a body velocity (robot frame, m/s and rad/s)."""
         r, big_l = self.wheel_radius, self.base_radius
-        w = [(-math.sin(a) * vx + math.cos(a) * vy + big_l * omega) / r for a in self.wheel_angles]
+        w = [
+            s * (-math.sin(a) * vx + math.cos(a) * vy + big_l * omega) / r
+            for a, s in zip(self.wheel_angles, self.wheel_signs, strict=True)
+        ]
         return (w[0], w[1], w[2])
 
     def body_velocity(self, speeds: Wheels) -> tuple[float, float, float]:
         """(vx, vy, omega) in the robot frame from wheel angular speeds (the inverse)."""
-        u = [s * self.wheel_radius for s in speeds]
-        out = [sum(row[j] * u[j] for j in range(3)) for row in self._inv]
+        out = [sum(row[j] * speeds[j] for j in range(3)) for row in self._inv]
         return (out[0], out[1], out[2])
 
 
 def _inverse3(m: list[tuple[float, float, float]]) -> tuple[Wheels, Wheels, Wheels]:
     (a, b, c), (d, e, f), (g, h, i) = m
     det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if abs(det) < 1e-12:
+    scale = max(abs(x) for row in m for x in row) ** 3
+    if abs(det) < 1e-9 * scale:
         raise ValueError("wheel layout is singular: the wheels cannot drive every direction")
     inv = (
         ((e * i - f * h) / det, (c * h - b * i) / det, (b * f - c * e) / det),

@@ -83,6 +83,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument("--config", metavar="TREE", help="behaviour tree file (default: shipped tree)")
     g.add_argument(
+        "--robot",
+        metavar="FILE",
+        help="robot description (robot.toml): its speed limit and the delays the world model "
+        "compensates, instead of the preset's (a robot at an endpoint only)",
+    )
+    g.add_argument(
         "--policy",
         metavar="tree|learned|catch|FILE",
         help="play one policy alone instead of the tree: learned (the shipped policy), catch, "
@@ -155,6 +161,16 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--lookahead is for learned policies; catch does not plan")
     if args.config and not Path(args.config).is_file():
         raise UsageError(f"--config: no such tree file {args.config!r}")
+    if args.robot:
+        from drivers.robot.description import RobotFileError, load_robot
+
+        if args.backend == "sim":
+            raise UsageError("--robot describes a robot at an endpoint (--backend ENDPOINT); the "
+                             "simulator states its own delays and limits")  # fmt: skip
+        try:  # a bad file: one line naming the file and the field, before anything starts
+            load_robot(args.robot)
+        except RobotFileError as e:
+            raise UsageError(str(e)) from None
     opts = RunOptions(
         backend=args.backend,
         scenario=args.scenario,
@@ -173,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         seconds=args.seconds,
         truth=args.truth,
         reconnect_s=args.reconnect_seconds,
+        robot=args.robot,
     )
     out = sys.stderr if args.json else sys.stdout
 

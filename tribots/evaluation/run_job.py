@@ -76,6 +76,8 @@ class RunOptions:
     """Actions the learned policy plans ahead (None: a policy alone is greedy, a tree's own)."""
     reconnect_s: float = RECONNECT_S
     """A simulator silent past the silence limit is waited for this long more (braking)."""
+    robot: str | None = None
+    """A robot file (``robot.toml``): its speed limit and delays, instead of the preset's."""
 
     def resolved(self) -> "RunOptions":
         from sim.cases import DEFAULT_TEST_SEED
@@ -98,8 +100,25 @@ def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerCo
         policy = str(Path(policy).expanduser().resolve())
     tree = str(Path(o.tree).expanduser().resolve()) if o.tree else None
     src = sim_info if sim_info is not None else preset
-    return ControllerConfig.from_sim(
+    config = ControllerConfig.from_sim(
         src, compensate=o.compensate, tree=tree, policy=policy, lookahead=o.lookahead
+    )
+    if o.robot is not None:
+        from drivers.robot.description import load_robot
+
+        config = robot_settings(config, load_robot(o.robot))
+    return config
+
+
+def robot_settings(config: ControllerConfig, robot: Any) -> ControllerConfig:
+    """``config`` with a robot file's speed limit and delays (``drivers.robot.description``)."""
+    from dataclasses import replace
+
+    return replace(
+        config,
+        v_max=robot.v_max,
+        observation_age_s=robot.observation_delay_s,
+        command_dead_time_s=robot.command_dead_time_s,
     )
 
 

@@ -78,12 +78,20 @@ class ControllerConfig:
     """Actions the learned intercept plans ahead on the model (0: greedy). None: a learned
     policy alone is greedy and a tree keeps its own setting; given, it is the tree's default
     (a behaviour's own table wins)."""
+    observation_age_s: float | None = None
+    """A robot file's observation delay (s), instead of ``observation_delay_cycles``."""
+    command_dead_time_s: float | None = None
+    """A robot file's command dead time (s), instead of ``command_delay_cycles``."""
 
     def __post_init__(self) -> None:
         for n in ("command_delay_cycles", "observation_delay_cycles"):
             v = getattr(self, n)
             if not (isinstance(v, int) and 0 <= v <= 50):
                 raise ValueError(f"{n} must be an integer between 0 and 50, got {v!r}")
+        for n in ("observation_age_s", "command_dead_time_s"):
+            v = getattr(self, n)
+            if v is not None and not (isinstance(v, float | int) and 0.0 <= v <= 2.0):
+                raise ValueError(f"{n} must be from 0 to 2 s or None, got {v!r}")
         if not (math.isfinite(self.v_max) and self.v_max > 0):
             raise ValueError(f"v_max must be positive, got {self.v_max}")
         if self.lookahead is not None:
@@ -117,7 +125,7 @@ class ControllerConfig:
             what = f"learned alone ({self.policy})"
         if self.lookahead and self.policy != "catch":
             what += f", lookahead {self.lookahead}"
-        d = (self.command_delay_cycles + self.observation_delay_cycles) * CYCLE_DT
+        d = self._observation_age() + self._dead_time()
         comp = (
             f"predicted {d * 1e3:.0f} ms ahead"
             if self.compensate and d
@@ -132,8 +140,20 @@ class ControllerConfig:
 
         d = self._delays()
         if self.compensate:
-            return WorldModelConfig.for_preset(d)
+            return WorldModelConfig.for_preset(
+                d, observation_age=self._observation_age(), command_dead_time=self._dead_time()
+            )
         return WorldModelConfig.for_preset(d, observation_age=0.0, command_dead_time=0.0)
+
+    def _observation_age(self) -> float:
+        if self.observation_age_s is not None:
+            return self.observation_age_s
+        return self.observation_delay_cycles * CYCLE_DT
+
+    def _dead_time(self) -> float:
+        if self.command_dead_time_s is not None:
+            return self.command_dead_time_s
+        return self.command_delay_cycles * CYCLE_DT
 
     def _delays(self) -> _Delays:
         return _Delays(
