@@ -36,6 +36,11 @@ class ResetUnsupported(Exception):
     """The backend cannot start episodes (a real robot)."""
 
 
+class SensorsUnavailable(Exception):
+    """``read`` has nothing true to report this cycle (the motor board does not answer): the
+    bridge sends no frame, counts it and goes on; the controller sees a silent robot."""
+
+
 @runtime_checkable
 class Backend(Protocol):
     """The robot side of a bridge: sensors in, motors out."""

@@ -23,7 +23,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
-from drivers.robot.backends import Backend, ResetUnsupported
+from drivers.robot.backends import Backend, ResetUnsupported, SensorsUnavailable
 from drivers.robot.watchdog import MotorWatchdog
 from drivers.security import (
     ServerKeys,
@@ -277,6 +277,11 @@ class Bridge:
             return
         try:
             r = self.backend.read(self.peer_truth)
+        except SensorsUnavailable as e:  # no frame this cycle: said once, then counted
+            if not self.counts["sensors_unavailable"]:
+                log.warning("bridge: no frame: %s (counted from now on)", e)
+            self.counts["sensors_unavailable"] += 1
+            return
         except Exception:  # noqa: BLE001
             self.counts["backend_errors"] += 1
             log.exception("bridge: the backend failed to read the sensors")

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from drivers.protocol import Reset
-from drivers.robot.backends import Reading, ResetUnsupported, clip_norm
+from drivers.robot.backends import Reading, ResetUnsupported, SensorsUnavailable, clip_norm
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand
 
@@ -41,7 +41,8 @@ class MotorBoard(Protocol):
         ...
 
     def wheel_speeds(self) -> Wheels:
-        """Measured wheel speeds (rad/s), same order and sign."""
+        """Measured wheel speeds (rad/s), same order and sign; NaN when unknown (a board that
+        does not answer): the backend then sends no frame rather than a made-up odometry."""
         ...
 
     def stop(self) -> None:
@@ -210,7 +211,10 @@ class HardwareBackend:
 
     def read(self, truth: bool = False) -> Reading:
         self._sense()
-        vbx, vby, omega = self.kin.body_velocity(self.board.wheel_speeds())
+        speeds = self.board.wheel_speeds()
+        if not all(math.isfinite(s) for s in speeds):
+            raise SensorsUnavailable("the motor board's wheel speeds are unknown")
+        vbx, vby, omega = self.kin.body_velocity(speeds)
         vx, vy = _rotate(vbx, vby, self.heading)
         return Reading(t=self._t, robot_pose=self._pose, odometry=(vx, vy, omega), ball=self._ball)
 

@@ -159,7 +159,8 @@ class SerialMotorBoard:
         self._ser, self._buf = ser, bytearray()
         try:
             self._hello()
-            if self._timeout_ms is not None and self._request(f"T {self._timeout_ms}", "OK") is None:
+            ms = self._timeout_ms
+            if ms is not None and self._request(f"T {ms}", "OK") is None:
                 raise MotorBoardError(f"the motor board on {self.port} did not confirm its timeout")
         except BaseException:
             self.close()

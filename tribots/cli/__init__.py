@@ -36,6 +36,7 @@ COMMANDS = (
     "scenario",
     "sweep",
     "soak",
+    "robot",
 )
 """The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
 

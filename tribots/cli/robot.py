@@ -1,0 +1,134 @@
+"""``tribots robot show FILE``: what a robot description (``robot.toml``) means: the wheel layout,
+the kinematics matrix and its inverse, the limits and what the wheels allow, the delays, the
+watchdog and the motor board."""
+
+import argparse
+import math
+from typing import Any
+
+from tribots.cli.common import UsageError, add_command, emit
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robot",
+        help="the robot description file (robot.toml): show what it means",
+        description="the robot description file (robot.toml; a commented example is "
+        "examples/robot.toml)",
+    )
+    rs = p.add_subparsers(dest="robot_command", required=True, metavar="ROBOT_COMMAND")
+    s = add_command(
+        rs,
+        "show",
+        "print what a robot file means: the kinematics matrix (body velocity to wheel speeds) "
+        "and its inverse, the limits, the delays, the watchdog and the motor board",
+        show,
+    )
+    s.add_argument("file", metavar="FILE", help="the robot file (robot.toml)")
+
+
+def describe(robot: Any) -> dict[str, Any]:
+    """The robot file's meaning as plain values (``--json``)."""
+    k = robot.kinematics
+    m = k.matrix()
+    reach = {  # the body speed at which the fastest wheel reaches its limit, each way alone
+        axis: robot.wheel_speed_max / max(abs(row[j]) for row in m)
+        for j, axis in enumerate(("vx_m_s", "vy_m_s", "omega_rad_s"))
+    }
+    b = robot.board
+    return {
+        "file": robot.source,
+        "name": robot.name,
+        "wheels": {
+            "angles_deg": [round(math.degrees(a), 9) for a in k.wheel_angles],
+            "base_radius_m": k.base_radius,
+            "wheel_radius_m": k.wheel_radius,
+            "signs": [int(s) for s in k.wheel_signs],
+            "speed_max_rad_s": robot.wheel_speed_max,
+        },
+        "matrix": [list(r) for r in m],
+        "inverse": [list(r) for r in k.inverse()],
+        "limits": {"v_max_m_s": robot.v_max, "a_max_m_s2": robot.a_max},
+        "wheel_limit_allows": reach,
+        "delays": {
+            "observation_delay_ms": robot.observation_delay_s * 1000,
+            "command_dead_time_ms": robot.command_dead_time_s * 1000,
+            "predicted_ahead_ms": (robot.observation_delay_s + robot.command_dead_time_s) * 1000,
+        },
+        "watchdog_ms": robot.watchdog_s * 1000,
+        "board": None
+        if b is None
+        else {
+            "port": b.port,
+            "baud": b.baud,
+            "reply_timeout_ms": b.reply_timeout_s * 1000,
+            "stop_after_ms": b.stop_after_s * 1000,
+        },
+    }
+
+
+def show_text(d: dict[str, Any]) -> str:
+    w = d["wheels"]
+    angles = ", ".join(f"{a:g}°" for a in w["angles_deg"])
+    signs = " ".join(f"{s:+d}" for s in w["signs"])
+    lines = [
+        f"robot {d['name']!r} ({d['file']})",
+        f"wheels: at {angles} from the robot's x axis (x forward, counter-clockwise), "
+        f"L = {w['base_radius_m']:g} m from the centre, r = {w['wheel_radius_m']:g} m, "
+        f"signs {signs}",
+        "kinematics, body velocity -> wheel speeds (rad/s): w = M (vx, vy, omega)",
+        f"  {'':8}{'vx m/s':>10}{'vy m/s':>10}{'omega':>10}",
+    ]
+    for i, row in enumerate(d["matrix"]):
+        lines.append(f"  {'wheel ' + str(i + 1):8}" + "".join(_num(x, 3) for x in row))
+    lines.append("inverse, wheel speeds (rad/s) -> body velocity: (vx, vy, omega) = M⁻¹ w")
+    lines.append(f"  {'':8}" + "".join(f"{'wheel ' + str(i + 1):>10}" for i in range(3)))
+    for name, row in zip(("vx", "vy", "omega"), d["inverse"], strict=True):
+        lines.append(f"  {name:8}" + "".join(_num(x, 4) for x in row))
+    lim, r = d["limits"], d["wheel_limit_allows"]
+    lines.append(
+        f"limits: speed {lim['v_max_m_s']:g} m/s, acceleration {lim['a_max_m_s2']:g} m/s², "
+        f"wheels {w['speed_max_rad_s']:g} rad/s (the wheels alone allow {r['vx_m_s']:.2f} m/s "
+        f"forward, {r['vy_m_s']:.2f} m/s sideways, {r['omega_rad_s']:.2f} rad/s on the spot)"
+    )
+    if min(r["vx_m_s"], r["vy_m_s"]) < lim["v_max_m_s"]:
+        lines.append(
+            "  note: the speed limit is above what the wheels allow in some direction; "
+            "faster commands are scaled down to the wheels' limit"
+        )
+    dl = d["delays"]
+    lines.append(
+        f"delays: frames {dl['observation_delay_ms']:g} ms old, commands act "
+        f"{dl['command_dead_time_ms']:g} ms after they are sent (the world model predicts "
+        f"{dl['predicted_ahead_ms']:g} ms ahead)"
+    )
+    b = d["board"]
+    lines.append(f"watchdog: motors stop {d['watchdog_ms']:g} ms after the last valid command")
+    if b is None:
+        lines.append("board: none given (a backend of your own talks to the motors)")
+    else:
+        lines.append(
+            f"board: {b['port']} at {b['baud']} baud, replies within {b['reply_timeout_ms']:g} "
+            f"ms; it stops the wheels by itself {b['stop_after_ms']:g} ms after the last "
+            "set-point"
+        )
+    return "\n".join(lines)
+
+
+def _num(x: float, decimals: int) -> str:
+    """Right-aligned in 10, and no ``-0.000`` for a rounding error of zero."""
+    if abs(x) < 0.5 * 10.0**-decimals:
+        x = 0.0
+    return f"{x:>10.{decimals}f}"
+
+
+def show(args: argparse.Namespace) -> int:
+    from drivers.robot.description import RobotFileError, load_robot
+
+    try:
+        robot = load_robot(args.file)
+    except RobotFileError as e:
+        raise UsageError(str(e)) from None
+    d = describe(robot)
+    emit(args, d, show_text(d))
+    return 0
