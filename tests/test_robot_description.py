@@ -206,9 +206,8 @@ def test_robot_show_json_and_a_bad_file(capsys, tmp_path):
 
 
 def test_tribots_run_takes_the_robot_files_limit_and_delays():
-    from tribots.evaluation.run_job import RunOptions, controller_config
-
     from sim.presets import get_preset
+    from tribots.evaluation.run_job import RunOptions, controller_config
 
     o = RunOptions(backend="tcp://127.0.0.1:1", robot=str(EXAMPLE)).resolved()
     c = controller_config(o, None, get_preset("lattice"))

@@ -203,6 +203,7 @@ class SerialMotorBoard:
         if self._ser is None and not self._reconnect():
             self.counts["skipped_while_lost"] += 1
             return None
+        timeouts = self.counts["timeouts"]
         try:
             self._ser.reset_input_buffer()  # a late reply to an earlier request is not this one's
             self._ser.write(frame(body))
@@ -210,6 +211,8 @@ class SerialMotorBoard:
         except PORT_ERRORS as e:
             self._lost(e)
             return None
+        if fields is None and self.counts["timeouts"] == timeouts:
+            return None  # the board answered ERR: it is there, and said no
         if fields is None:
             self._missed += 1
             if self._missed >= SILENT_AFTER and not self.silent:
@@ -225,17 +228,28 @@ class SerialMotorBoard:
     def _read_reply(
         self, expect: str, timeout: float, heard: list[bytes] | None = None
     ) -> list[str] | None:
-        """Lines until one tagged ``expect`` (its other fields) or ``timeout`` (None).
-        Lines that fail their checksum or carry another tag are dropped and counted."""
+        """Lines until one tagged ``expect`` (its other fields), an ``ERR`` (None, counted) or
+        ``timeout`` (None, counted). Lines that fail their checksum or carry another tag are
+        dropped and counted."""
         deadline = time.monotonic() + timeout
         while True:
             nl = self._buf.find(b"\n")
             if nl >= 0:
                 line = bytes(self._buf[: nl + 1])
                 del self._buf[: nl + 1]
-                fields = self._parse(line, expect, heard)
-                if fields is not None:
-                    return fields
+                fields = self._parse(line, heard)
+                if fields is None:
+                    continue
+                if fields[0] == expect:
+                    return fields[1:]
+                if fields[0] == "ERR":
+                    self.counts["board_errors"] += 1
+                    log.warning("motor board on %s refused a request: %s", self.port,
+                                " ".join(fields))  # fmt: skip
+                    return None
+                if heard is not None:
+                    heard.append(line)
+                self.counts["garbage"] += 1
                 continue
             if len(self._buf) >= MAX_LINE:  # no newline in sight: garbage, resynchronise
                 if heard is not None:
@@ -247,27 +261,16 @@ class SerialMotorBoard:
                 self.counts["timeouts"] += 1
                 return None
             waiting = self._ser.in_waiting
-            chunk = self._ser.read(max(1, min(waiting, MAX_LINE)))
-            self._buf += chunk
+            self._buf += self._ser.read(max(1, min(waiting, MAX_LINE)))
 
-    def _parse(self, line: bytes, expect: str, heard: list[bytes] | None) -> list[str] | None:
+    def _parse(self, line: bytes, heard: list[bytes] | None) -> list[str] | None:
         try:
-            fields = unframe(line).split(" ")
+            return unframe(line).split(" ")
         except LineError:
             if heard is not None:
                 heard.append(line)
             self.counts["garbage"] += 1
             return None
-        if fields[0] == expect:
-            return fields[1:]
-        if heard is not None:
-            heard.append(line)
-        if fields[0] == "ERR":
-            self.counts["board_errors"] += 1
-            log.warning("motor board on %s refused a request: %s", self.port, " ".join(fields))
-        else:
-            self.counts["garbage"] += 1
-        return None
 
     # ------------------------------------------------------------------ a lost port
 
