@@ -89,7 +89,7 @@ def test_a_wheel_sign_negates_that_wheel_only_and_odometry_still_inverts(v):
         ("delays.command_dead_time_ms", "500", "500.01"),
         ("delays.command_dead_time_ms", "0", "-0.01"),
         ("watchdog.timeout_ms", "10", "9.99"),
-        ("watchdog.timeout_ms", "140", "1000.01"),
+        ("watchdog.timeout_ms", "100", "100.01"),
         ("board.baud", "1200", "1199"),
         ("board.baud", "4000000", "4000001"),
         ("board.reply_timeout_ms", "1", "0.99"),

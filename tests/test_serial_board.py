@@ -298,3 +298,11 @@ def test_unknown_wheel_speeds_give_no_frame_and_the_bridge_counts_it():
         bridge.peer = b"controller"
         bridge._send_frame()  # no socket needed: nothing is sent
         assert bridge.counts["sensors_unavailable"] == 1 and bridge.counts["frame"] == 0
+
+
+def test_the_documented_example_line_is_what_the_code_sends():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "protocol.md").read_text()
+    line = frame("S 12.500 -25.000 12.500").decode().strip()
+    assert f"Example: `{line}`" in doc

@@ -83,7 +83,8 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "observation_delay_ms": (_NUM, 0.0, 160.0, False),
     },
     "watchdog": {
-        "timeout_ms": (_NUM, 10.0, 1000.0, False),
+        # the protocol's bound: a controller may rely on the motors stopping within 100 ms
+        "timeout_ms": (_NUM, 10.0, 100.0, False),
     },
     "board": {
         "port": ("string",),
