@@ -10,6 +10,7 @@ bridge's, and a factory with a ``robot`` parameter is given the checked descript
 import argparse
 import inspect
 import logging
+import signal
 import sys
 from typing import Any
 
@@ -36,6 +37,10 @@ def make_backend(spec: str, robot: Any | None) -> Any:
         log.warning("bridge: %s takes no 'robot'; the robot file sets the watchdog only", spec)
         return factory()
     return factory(robot=robot)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,12 +85,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bridge: error: {e}", file=sys.stderr)
         return 2
     print(f"serving on {bound}", file=sys.stderr, flush=True)
+    try:  # a service manager's stop (SIGTERM) stops the motors first, as Ctrl-C does
+        signal.signal(signal.SIGTERM, _interrupt)
+    except ValueError:  # not the main thread (called from a test or an embedding program)
+        pass
     try:
         bridge.run(max_seconds=args.max_seconds)
     except KeyboardInterrupt:
         pass
     finally:
         bridge.close()
+        try:
+            backend.close()  # the backend's own resources: a serial port, a fake board
+        except Exception:  # noqa: BLE001 - exiting anyway; say why
+            log.exception("bridge: closing the backend failed")
     return 0
 
 

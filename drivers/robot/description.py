@@ -257,12 +257,15 @@ def _toml_type(v: object) -> str:
     return type(v).__name__
 
 
-def hardware_backend(robot: RobotDescription, board: Any, localisation: Any) -> Any:
-    """A :class:`~drivers.robot.hardware.HardwareBackend` with this robot's kinematics, limits
-    and board timeout, on ``board`` and ``localisation`` (the team's, or the fakes)."""
+def hardware_backend(
+    robot: RobotDescription, board: Any, localisation: Any, cls: type | None = None
+) -> Any:
+    """A :class:`~drivers.robot.hardware.HardwareBackend` (or ``cls``, a subclass) with this
+    robot's kinematics, limits and board timeout, on ``board`` and ``localisation`` (the
+    team's, or the fakes)."""
     from drivers.robot.hardware import BOARD_TIMEOUT_S, HardwareBackend
 
-    return HardwareBackend(
+    return (cls or HardwareBackend)(
         board,
         localisation,
         robot.kinematics,
