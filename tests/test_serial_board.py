@@ -22,7 +22,12 @@ from drivers.robot.boardline import (  # noqa: E402
     unframe,
 )
 from drivers.robot.fakeboard import FakeBoard, PtyBoard  # noqa: E402
-from drivers.robot.serialboard import SILENT_AFTER, MotorBoardError, SerialMotorBoard  # noqa: E402
+from drivers.robot.serialboard import (  # noqa: E402
+    SILENT_AFTER,
+    SILENT_PROBE_S,
+    MotorBoardError,
+    SerialMotorBoard,
+)
 
 HANG_GUARD_S = 10.0
 """No call here should take more than a fraction of this; it only turns a hang into a failure."""
@@ -115,7 +120,8 @@ def test_set_timeout_reaches_the_board(pty):
 
 
 def test_a_silent_board_is_detected_counted_and_its_wheels_unknown(pty):
-    b = connect(pty, reply_timeout=0.02)
+    clock = FakeClock()
+    b = connect(pty, reply_timeout=0.02, clock=clock)
     b.set_wheel_speeds((1.0, 2.0, 3.0))
     pty.board.mode = "silent"
     t = time.monotonic()
@@ -124,9 +130,20 @@ def test_a_silent_board_is_detected_counted_and_its_wheels_unknown(pty):
         assert all(math.isnan(x) for x in b.wheel_speeds())
     assert time.monotonic() - t < HANG_GUARD_S
     assert b.silent and b.stats()["timeouts"] == SILENT_AFTER
+    # silent: asked only every SILENT_PROBE_S, so waiting cannot eat the bridge's cycle
+    clock.t += SILENT_PROBE_S - 0.001
+    b.set_wheel_speeds((1.0, 2.0, 3.0))
+    assert all(math.isnan(x) for x in b.wheel_speeds())
+    assert b.stats()["skipped_while_silent"] == 2 and b.stats()["timeouts"] == SILENT_AFTER
+    clock.t += 0.001  # the probe goes out: still silent, the next probe a period later
+    assert all(math.isnan(x) for x in b.wheel_speeds())
+    assert b.stats()["timeouts"] == SILENT_AFTER + 1
     pty.board.mode = "normal"  # it answers again: known again, no longer silent
     b.reply_timeout = REPLY_S
+    assert all(math.isnan(x) for x in b.wheel_speeds())  # not asked yet
+    clock.t += SILENT_PROBE_S
     assert b.wheel_speeds() == (1.0, 2.0, 3.0) and not b.silent
+    assert b.wheel_speeds() == (1.0, 2.0, 3.0)
 
 
 def test_no_board_at_all_is_a_clear_error(pty):

@@ -7,7 +7,8 @@ is not there, or a device that is not a tribots board, is refused at start with 
 lines are dropped and counted and the next good reply is used; a request without a reply in
 time is counted (three in a row: the board is *silent*, its wheel speeds unknown); a port
 that vanishes (a USB cable pulled: ``OSError``) is closed, counted, and reopened with backoff
-(0.1 s doubling to 2 s), the wheel speeds unknown meanwhile. Unknown wheel speeds are NaN,
+(0.1 s doubling to 2 s), the wheel speeds unknown meanwhile. A silent board is asked only
+every 0.2 s, so that the bridge keeps its cycle. Unknown wheel speeds are NaN,
 which :class:`~drivers.robot.hardware.HardwareBackend` turns into no frame for that cycle.
 The board's own timeout (``set_timeout``) is set again on every reconnect.
 """
@@ -45,8 +46,16 @@ UNKNOWN: Wheels = (math.nan, math.nan, math.nan)
 """The wheel speeds of a board that does not answer (port lost, silent)."""
 SILENT_AFTER = 3
 """Requests in a row without a reply after which the board counts as silent."""
+SILENT_PROBE_S = 0.2
+"""A silent board is asked once this often (the other requests are not sent), so that waiting
+for replies that do not come cannot eat the bridge's 40 ms cycle."""
 BACKOFF_S = (0.1, 2.0)
 """First and longest wait between attempts to reopen a lost port."""
+
+
+STAT_KEYS = ("garbage", "timeouts", "board_errors", "port_lost", "reconnects",
+             "reconnect_failures", "skipped_while_lost", "skipped_while_silent")  # fmt: skip
+"""What :meth:`SerialMotorBoard.stats` counts."""
 
 
 class MotorBoardError(OSError):
@@ -99,6 +108,7 @@ class SerialMotorBoard:
         self._timeout_ms: int | None = None
         self._backoff = BACKOFF_S[0]
         self._next_attempt = -math.inf
+        self._next_probe = -math.inf
         self._connect()
 
     # ------------------------------------------------------------------ MotorBoard
@@ -143,10 +153,8 @@ class SerialMotorBoard:
 
     def stats(self) -> dict[str, Any]:
         """Counts of what went wrong on the line, for logs and the bridge's statistics."""
-        return {"port": self.port, "connected": self.connected, "silent": self.silent,
-                **{k: self.counts[k] for k in ("garbage", "timeouts", "board_errors",
-                                               "port_lost", "reconnects", "reconnect_failures",
-                                               "skipped_while_lost")}}  # fmt: skip
+        counts = {k: self.counts[k] for k in STAT_KEYS}
+        return {"port": self.port, "connected": self.connected, "silent": self.silent, **counts}
 
     # ------------------------------------------------------------------ the line
 
@@ -203,6 +211,9 @@ class SerialMotorBoard:
         if self._ser is None and not self._reconnect():
             self.counts["skipped_while_lost"] += 1
             return None
+        if self.silent and self.clock() < self._next_probe:
+            self.counts["skipped_while_silent"] += 1
+            return None
         timeouts = self.counts["timeouts"]
         try:
             self._ser.reset_input_buffer()  # a late reply to an earlier request is not this one's
@@ -217,8 +228,11 @@ class SerialMotorBoard:
             self._missed += 1
             if self._missed >= SILENT_AFTER and not self.silent:
                 self.silent = True
-                log.warning("motor board on %s silent: no reply to %d requests in a row",
-                            self.port, self._missed)  # fmt: skip
+                log.warning("motor board on %s silent: no reply to %d requests in a row; "
+                            "asking again every %.1f s", self.port, self._missed,
+                            SILENT_PROBE_S)  # fmt: skip
+            if self.silent:
+                self._next_probe = self.clock() + SILENT_PROBE_S
             return None
         if self.silent:
             log.info("motor board on %s answers again", self.port)
