@@ -106,5 +106,5 @@ def serial_only(robot):
     from drivers.robot.hardware import FixedLocalisation
     from drivers.robot.serialboard import SerialMotorBoard
 
-    board = SerialMotorBoard(robot.board.port, robot.board.baud)
+    board = SerialMotorBoard.from_connection(robot.board)
     return hardware_backend(robot, board, FixedLocalisation())

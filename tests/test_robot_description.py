@@ -41,6 +41,7 @@ def test_the_example_loads_with_what_it_says():
     assert (r.board.port, r.board.baud) == ("/dev/ttyUSB0", 115200)
     assert r.board.reply_timeout_s == pytest.approx(0.02)
     assert r.board.stop_after_s == pytest.approx(0.15)
+    assert r.board.hello_timeout_s == pytest.approx(0.5)
 
 
 def test_only_the_wheels_are_required():
@@ -96,6 +97,8 @@ def test_a_wheel_sign_negates_that_wheel_only_and_odometry_still_inverts(v):
         ("board.reply_timeout_ms", "1000", "1000.01"),
         ("board.stop_after_ms", "1000", "1000.01"),
         ("board.stop_after_ms", "100.01", "100"),  # must be longer than the watchdog's 100 ms
+        ("board.hello_timeout_ms", "10", "9.99"),
+        ("board.hello_timeout_ms", "10000", "10000.01"),
         ("wheels.angles_deg", "[60, 180, 360]", "[60, 180, 360.01]"),
         ("wheels.angles_deg", "[-360, 180, 300]", "[-360.01, 180, 300]"),
         ("wheels.signs", "[1, -1, 1]", "[1, 0, 1]"),

@@ -38,6 +38,9 @@ class BoardConnection:
     """How long to wait for the board's reply to one request."""
     stop_after_s: float = 0.15
     """The board's own timeout: it stops the wheels when no set-point has come for this long."""
+    hello_timeout_s: float = 0.5
+    """How long to wait for the board's answer to the version query after opening the port (a
+    board that resets when the port opens, as many USB boards do, needs its boot time)."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,7 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "baud": ("baud", 1200, 4_000_000),
         "reply_timeout_ms": (_NUM, 1.0, 1000.0, False),
         "stop_after_ms": (_NUM, 0.0, 1000.0, True),
+        "hello_timeout_ms": (_NUM, 10.0, 10_000.0, False),
     },
 }
 _REQUIRED = {
@@ -108,6 +112,7 @@ _DEFAULTS: dict[str, Any] = {
     "board.baud": 115200,
     "board.reply_timeout_ms": 20.0,
     "board.stop_after_ms": 150.0,
+    "board.hello_timeout_ms": 500.0,
 }
 
 
@@ -193,7 +198,11 @@ def loads_robot(text: str, source: str = "<string>") -> RobotDescription:
                 f"the board acts only when the bridge could not; got {stop_after * 1000:g}",
             )
         board = BoardConnection(
-            v["board.port"], v["board.baud"], v["board.reply_timeout_ms"] / 1000, stop_after
+            v["board.port"],
+            v["board.baud"],
+            v["board.reply_timeout_ms"] / 1000,
+            stop_after,
+            v["board.hello_timeout_ms"] / 1000,
         )
     return RobotDescription(
         name=name,

@@ -111,6 +111,13 @@ class SerialMotorBoard:
         self._next_probe = -math.inf
         self._connect()
 
+    @classmethod
+    def from_connection(cls, conn: Any, **kw: Any) -> "SerialMotorBoard":
+        """The board a robot file's ``[board]`` describes
+        (:class:`~drivers.robot.description.BoardConnection`: port, baud, timeouts)."""
+        return cls(conn.port, conn.baud, reply_timeout=conn.reply_timeout_s,
+                   hello_timeout=conn.hello_timeout_s, **kw)  # fmt: skip
+
     # ------------------------------------------------------------------ MotorBoard
 
     def set_wheel_speeds(self, speeds: Wheels) -> None:

@@ -21,6 +21,7 @@ kinematics, limits    ``robot.toml``                              your measured 
 
 import logging
 import os
+from dataclasses import replace
 
 from drivers.robot.description import RobotDescription, hardware_backend
 from drivers.robot.fakeboard import PtyBoard
@@ -54,9 +55,7 @@ def make_backend(robot: RobotDescription) -> FakeRobot:
         raise ValueError(f"{robot.source}: board: the fake robot needs a [board] table")
     pty = PtyBoard()
     try:
-        board = SerialMotorBoard(
-            pty.port, robot.board.baud, reply_timeout=robot.board.reply_timeout_s
-        )
+        board = SerialMotorBoard.from_connection(replace(robot.board, port=pty.port))
         seed = int(os.environ.get("TRIBOTS_FAKE_ROBOT_SEED", "2006"))
         # the world reads the wheels as they turn (the fake board's state), not as reported
         world = FakeWorld(lambda: pty.board.speeds, robot.kinematics, seed=seed)

@@ -63,6 +63,7 @@ def describe(robot: Any) -> dict[str, Any]:
             "baud": b.baud,
             "reply_timeout_ms": b.reply_timeout_s * 1000,
             "stop_after_ms": b.stop_after_s * 1000,
+            "hello_timeout_ms": b.hello_timeout_s * 1000,
         },
     }
 
