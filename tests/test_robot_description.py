@@ -127,6 +127,7 @@ def test_each_range_just_inside_and_just_outside(field, inside, outside):
     "text, field, says",
     [
         (WHEELS + "[wheel]\n", "wheel", "unknown table"),
+        ("mass_kg = 30\n" + WHEELS, "mass_kg", "unknown key"),
         (WHEELS + "angle_deg = [1, 2, 3]\n", "wheels.angle_deg", "unknown key"),
         (WHEELS + "[limits]\nv_max = 2\n", "limits.v_max", "unknown key"),
         (WHEELS.replace("0.2\n", '"0.2"\n'), "wheels.base_radius_m", "must be a number"),

@@ -148,9 +148,11 @@ def loads_robot(text: str, source: str = "<string>") -> RobotDescription:
     name = data.pop("name", "robot")
     if not isinstance(name, str) or not name or len(name) > 64:
         raise err("name", f"a non-empty string of at most 64 characters, got {name!r}")
-    for table in data:
+    for table, t in data.items():
         if table not in _SCHEMA:
-            raise err(table, f"unknown table; a robot file has {', '.join(_SCHEMA)} (and name)")
+            what = "table" if isinstance(t, dict) else "key"
+            raise err(table, f"unknown {what}; a robot file has name and the tables "
+                             f"{', '.join(_SCHEMA)}")  # fmt: skip
     if "wheels" not in data:
         raise err("wheels", "missing: the [wheels] table with angles_deg, base_radius_m, "
                             "wheel_radius_m")  # fmt: skip
