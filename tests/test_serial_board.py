@@ -323,3 +323,29 @@ def test_the_documented_example_line_is_what_the_code_sends():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "protocol.md").read_text()
     line = frame("S 12.500 -25.000 12.500").decode().strip()
     assert f"Example: `{line}`" in doc
+
+
+@pytest.mark.parametrize(
+    "request_line, says",
+    [
+        (b"S 1.000 2.000 3.000*00\n", "ERR bad line: checksum"),
+        (frame("S 1.000 2.000"), "ERR 2 wheel speeds, not 3"),
+        (frame("S 1.000 2.000 1000.001"), "ERR wheel speeds"),
+        (frame("T 0"), "ERR timeout out of range"),
+        (frame("T 60001"), "ERR timeout out of range"),
+        (frame("Q"), "ERR unknown request"),
+    ],
+)
+def test_the_fake_board_answers_a_bad_request_with_a_framed_err(request_line, says):
+    board = FakeBoard(FakeClock())
+    reply = board.handle(request_line)
+    assert unframe(reply).startswith(says)
+    assert board.speeds == (0.0, 0.0, 0.0) and board.timeout_s is None
+
+
+def test_the_fake_boards_timeout_range_is_the_protocols():
+    board = FakeBoard(FakeClock())
+    assert unframe(board.handle(frame("T 1"))) == "OK" and board.timeout_s == 0.001
+    assert unframe(board.handle(frame("T 60000"))) == "OK" and board.timeout_s == 60.0
+    with pytest.raises(ValueError, match="mode must be one of"):
+        board.mode = "asleep"

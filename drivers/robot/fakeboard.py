@@ -38,13 +38,24 @@ class FakeBoard:
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.clock = clock
-        self.mode = "normal"
+        self._mode = "normal"
         self.speeds: Wheels = (0.0, 0.0, 0.0)
         self.timeout_s: float | None = None
         """The board's own timeout, once the host set it (None: never stops by itself)."""
         self.last_setpoint: float | None = None
         self.counts: Counter[str] = Counter()
         self._lock = threading.Lock()
+
+    @property
+    def mode(self) -> str:
+        """One of :data:`MODES`: how the board misbehaves (``normal``: it does not)."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        if value not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {value!r}")
+        self._mode = value
 
     @property
     def running(self) -> bool:
