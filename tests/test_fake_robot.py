@@ -5,6 +5,7 @@ a bad robot file or a missing board with one line."""
 
 import math
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,12 @@ def fake_robot(monkeypatch):
     from drivers.robot.description import load_robot
     from examples.fake_robot.robot import make_backend
 
-    backend = make_backend(load_robot(FAKE_ROBOT))
+    robot = load_robot(FAKE_ROBOT)
+    # the fake board, the bridge and the controller share this process (and its GIL) on a
+    # loaded host: a generous reply timeout, so that no reply is ever late here (a lockstep
+    # bridge sends no frame for a cycle whose wheel speeds are unknown)
+    robot = replace(robot, board=replace(robot.board, reply_timeout_s=0.5))
+    backend = make_backend(robot)
     yield backend
     backend.close()
 
