@@ -42,13 +42,27 @@ def test_default_tree_file_builds(tree_file):
     root = load_tree(tree_file)
     assert isinstance(root, PriorityArbitrator) and root.name == "ball"
     names = [b.name for b in root.walk()]
-    assert names == ["ball", "intercept", "learned", "catch", "face", "chase", "approach", "stop"]
+    assert names == [
+        "ball",
+        "intercept",
+        "learned",
+        "catch",
+        "finish",
+        "face",
+        "chase",
+        "approach",
+        "stop",
+    ]
     kinds = [b.kind for b in root.walk()]
     assert kinds[-1] == "stop"
     intercept = root.options[0].behaviour
     assert isinstance(intercept.options[0].behaviour, LearnedIntercept)
     assert isinstance(intercept.options[1].behaviour, CatchIntercept)
     assert intercept.options[1].behaviour.max_angle == 90.0
+    learned, finish = intercept.options[0].behaviour, intercept.options[2].behaviour
+    # the finisher takes, near the ball, the last few cm the learned intercept hands over
+    assert isinstance(finish, CatchIntercept) and finish.max_angle == 180.0
+    assert 0 < learned.hand_over_within < finish.max_distance
     face = root.options[1]
     assert isinstance(face.behaviour, FaceBall) and face.non_interruptible
     assert all(b.v_max == 2.5 for b in root.walk() if hasattr(b, "v_max"))  # [defaults]

@@ -189,3 +189,26 @@ def test_approaches_touch_softly(kind):
     outcomes = _episodes(kind, 12)
     assert "contact" not in outcomes, outcomes
     assert outcomes.count("intercept") >= len(outcomes) // 2, outcomes
+
+
+@pytest.mark.parametrize("angle", [0.0, 60.0, -60.0])
+def test_catch_max_distance_invokes_inside_and_commits_to_its_release_distance(angle):
+    """A finisher near the ball: invocable closer than ``max_distance``, committed closer
+    than ``max_distance + release_distance``, each limit just inside and just outside (and
+    at it: outside, both tests strict), on either side; no limit by default."""
+    from behaviours.testing import world
+
+    def ball_at(d: float):
+        a = math.radians(angle)
+        return world(ball=(d * math.cos(a), d * math.sin(a), -0.5, 0.0))
+
+    c = CatchIntercept(max_angle=180.0, max_distance=0.6, release_distance=0.2)
+    assert c.invocation(ball_at(0.6 * 0.99))
+    assert not c.invocation(ball_at(0.6 * 1.01)) and "m away (>= 0.6)" in c.why
+    assert not c.invocation(ball_at(0.6))
+    assert c.commitment(ball_at(0.6 * 1.01)) and c.commitment(ball_at(0.8 * 0.99))
+    assert not c.commitment(ball_at(0.8 * 1.01)) and "m away (>= 0.8)" in c.why
+    assert CatchIntercept().invocation(ball_at(20.0))
+    for kw in (dict(max_distance=-1.0), dict(release_distance=math.nan)):
+        with pytest.raises(ValueError):
+            CatchIntercept(**kw)

@@ -214,3 +214,67 @@ def test_shipped_policy(preset):
     np.testing.assert_allclose(li.lo[:2], [x_lo, 0.0])
     np.testing.assert_allclose(li.hi[:2], [x_hi, y_max])
     assert li.invocation(rolling_at_robot(d=-x_lo / 2, speed=0.4)), li.why
+
+
+def rolling_with_robot(d: float, rel: float, y: float = 0.0) -> "object":
+    """Ball at (d, y) rolling at 0.6 m/s towards the robot at the origin, the robot backing
+    away at 0.6 - ``rel`` (``rel`` > 0: closing in; < 0: falling behind)."""
+    return world(robot=(0.0, 0.0, 0.0, -0.6 + rel, 0.0, 0.0), ball=(d, y, -0.6, 0.0))
+
+
+@pytest.mark.parametrize("y", [0.0, 0.05, -0.05])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_hand_over_once_close_and_rolling_with_the_ball_at_both_boundaries(y, sign):
+    """Closer than ``hand_over_within`` and slower than ``hand_over_speed`` relative to the
+    ball: neither invocable nor committed (the next option makes the touch); just outside
+    either limit, or with hand-over off (the default), the learned intercept plays on."""
+    li = LearnedIntercept(preset="lattice", hand_over_within=0.45, hand_over_speed=0.5)
+    plain = LearnedIntercept(preset="lattice")
+    d_in, d_out = (0.45**2 - y * y) ** 0.5 * 0.99, (0.45**2 - y * y) ** 0.5 * 1.01
+    handed = rolling_with_robot(d_in, sign * 0.5 * 0.99, y)
+    assert not li.invocation(handed) and "handed over" in li.why
+    assert not li.commitment(handed) and "handed over" in li.why
+    assert plain.invocation(handed) and plain.commitment(handed), plain.why
+    for w in (
+        rolling_with_robot(d_out, sign * 0.5 * 0.99, y),  # just too far
+        rolling_with_robot(d_in, sign * 0.5 * 1.01, y),  # just too fast
+    ):
+        assert plain.invocation(w), plain.why
+        assert li.invocation(w) and li.commitment(w), li.why
+    # at either limit exactly: not handed over (both tests are strict)
+    assert li.commitment(rolling_with_robot(0.45, 0.0)), li.why
+    assert li.commitment(rolling_with_robot(0.3, sign * 0.5)), li.why
+    assert not li.commitment(rolling_with_robot(0.3, sign * 0.5 * 0.99))
+
+
+def test_hand_over_limits_are_checked():
+    for kw, match in (
+        (dict(hand_over_within=-0.1), "hand_over_within"),
+        (dict(hand_over_within=math.nan), "hand_over_within"),
+        (dict(hand_over_speed=-0.1), "hand_over_speed"),
+        (dict(hand_over_speed=math.inf), "hand_over_speed"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            LearnedIntercept(preset="lattice", **kw)
+
+
+def test_the_default_tree_hands_the_final_touch_to_finish_and_takes_it_back_when_far():
+    """Arbitration order in the shipped tree: the learned intercept leads the approach; close
+    and rolling with the ball it hands over, to catch if the ball still rolls at the robot,
+    else to ``finish`` (catch for any ball, near it only); the same ball farther off is the
+    learned intercept's again."""
+    from behaviours import TreeTicker, load_tree
+    from behaviours.trees import preset_defaults
+
+    ticker = TreeTicker(load_tree(None, preset_defaults(get_preset("lattice"))))
+    far = rolling_at_robot(d=2.0, speed=1.0)
+    ticker.tick(far)
+    assert ticker.leaf == "learned", ticker.trace.lines()
+    ticker.tick(rolling_with_robot(0.35, 0.1))
+    assert ticker.leaf == "catch", ticker.trace.lines()
+    ticker.tick(far)
+    assert ticker.leaf == "learned", ticker.trace.lines()
+    # matched beside a ball that rolls across, a little away: catch (90 deg) may not take it
+    across = world(robot=(0.0, 0.0, 0.0, 0.1, 0.55, 0.0), ball=(0.35, 0.0, 0.1, 0.6))
+    ticker.tick(across)
+    assert ticker.leaf == "finish", ticker.trace.lines()
