@@ -254,10 +254,12 @@ def run_scenarios(
     times: list[float] = []
     usage: Counter[str] = Counter()
     switches = 0
+    # one source for the run, reset per episode: an estimate's sensor noise is seeded from the
+    # episode's number, so each episode gets its own (a source per episode repeated one)
+    src = source()
     for i, start in enumerate(starts):
-        r = run_episode(
-            make_tree(), Episode(preset, start), source(), timed=timed or tick_ns is not None
-        )
+        timed_now = timed or tick_ns is not None
+        r = run_episode(make_tree(), Episode(preset, start), src, timed=timed_now)
         outcomes.append(r.outcome)
         if r.outcome == "intercept":
             times.append(r.time)
@@ -279,7 +281,7 @@ def run_scenarios(
     return ScenarioResult(
         tree=name,
         preset=preset.name,
-        source=source().name,
+        source=src.name,
         cases=n,
         seed=seed,
         **figures,
