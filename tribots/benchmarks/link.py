@@ -6,6 +6,12 @@ frame with a command, and the time from sending the command to receiving the fra
 is one round trip: both directions of the link, encoding and validation on both sides, and one
 simulator cycle. Episodes that end are reset (not timed).
 
+Each is set beside its floor (``*_bare_rtt_us_*``, :mod:`tribots.benchmarks.transport_floor`):
+a bare pyzmq DEALER/ROUTER round trip of messages of the same sizes on the same transport,
+socket options and CurveZMQ setting, timed in turns with the link in the same run (this
+machine's speed varies from minute to minute). ``rtt_p99_over_bare`` is the one over the other
+(tcp without curve, the link's default); the target is at most 2 (:data:`LINK_TARGETS`).
+
 The flood figures (``flood_*``, :func:`bench_flood`; issue 12, defect 9) measure what a stranger
 on the same port costs the session: a realtime bridge process (dummy backend), this process
 its controller answering every frame, and a third process flooding the port with small
@@ -24,6 +30,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -34,6 +41,7 @@ from drivers.client import Driver
 from drivers.process import Peer, bridge_argv, sim_serve_argv
 from drivers.security import configure, generate_keys, load_client_keys
 from drivers.steps import DriveAtBall
+from tribots.benchmarks.transport_floor import BareClient, echo_argv
 from tribots.core.types import DriveCommand
 
 FLOOD_TARGETS = {"interval_p99_ratio_max": 1.5, "watchdog_trips_max": 0}
@@ -41,74 +49,135 @@ FLOOD_TARGETS = {"interval_p99_ratio_max": 1.5, "watchdog_trips_max": 0}
 the quiet one's, and no watchdog stop."""
 
 
-def _measure(endpoint: str, keys, samples: int, warmup: int) -> tuple[np.ndarray, int]:
-    """Round trips in microseconds, and the commands never answered (at most a few: a second
-    welcome, to a hello repeated while the server was slow to answer the first, makes the
-    driver skip the frame waiting; the next command is answered)."""
+BARE_BLOCK = 100
+"""Round trips timed in a row before switching between the link and its bare floor: the two
+take turns, so that a change of the machine's load falls on both alike."""
+
+LINK_TARGETS = {"rtt_p99_over_bare_max": 2.0}
+"""The link may cost at most its transport again: the round trip's p99 within twice that of a
+bare DEALER/ROUTER round trip of the same messages (issue 13, part 3)."""
+
+
+def _measure(
+    endpoint: str, keys, samples: int, warmup: int, floor: Callable[[bytes, bytes], Any]
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Round trips in microseconds, those of the bare floor taking turns with them (``floor``
+    is given the first command's and frame's bytes and returns a started
+    :class:`~tribots.benchmarks.transport_floor.BareClient`, a context manager), and the
+    commands never answered (at most a few: a second welcome, to a hello repeated while the
+    server was slow to answer the first, makes the driver skip the frame waiting; the next
+    command is answered)."""
     step = DriveAtBall()
     rtts: list[float] = []
+    bare: list[float] = []
     unanswered = 0
     with Driver(endpoint, curve=keys, name="bench") as d:
         frame = d.wait_frame(20.0)
         if frame is None:
             raise RuntimeError(f"no frame from {endpoint}")
-        end = time.monotonic() + 120.0
-        while len(rtts) < samples + warmup and time.monotonic() < end:
-            if frame.episode is not None and frame.episode.outcome != "running":
-                r = d.reset()
-                f = d.wait_frame(
-                    5.0, lambda f, r=r: f.episode is not None and f.episode.reset_seq == r
-                )
+        cmd_bytes = P.encode(P.Command(1, step(frame.sensor), frame.sensor.seq, 1.0), d.version)
+        with floor(cmd_bytes, P.encode(frame, d.version)) as client:
+            end = time.monotonic() + 120.0
+            while len(rtts) < samples + warmup and time.monotonic() < end:
+                if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
+                    bare += client.round_trips(BARE_BLOCK)  # the floor's turn
+                if frame.episode is not None and frame.episode.outcome != "running":
+                    r = d.reset()
+                    f = d.wait_frame(
+                        5.0, lambda f, r=r: f.episode is not None and f.episode.reset_seq == r
+                    )
+                    if f is None:
+                        raise RuntimeError("reset not answered")
+                    frame = f
+                    continue
+                cmd = step(frame.sensor)
+                t0 = time.perf_counter()
+                seq = d.send(cmd, frame.sensor.seq)
+                f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
+                t1 = time.perf_counter()
                 if f is None:
-                    raise RuntimeError("reset not answered")
+                    unanswered += 1
+                    if unanswered > 5 or d.last_frame is None:
+                        raise RuntimeError(f"no frame answered command {seq}")
+                    frame = d.last_frame
+                    continue
+                rtts.append(t1 - t0)
                 frame = f
-                continue
-            cmd = step(frame.sensor)
-            t0 = time.perf_counter()
-            seq = d.send(cmd, frame.sensor.seq)
-            f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
-            t1 = time.perf_counter()
-            if f is None:
-                unanswered += 1
-                if unanswered > 5 or d.last_frame is None:
-                    raise RuntimeError(f"no frame answered command {seq}")
-                frame = d.last_frame
-                continue
-            rtts.append(t1 - t0)
-            frame = f
-    return np.array(rtts[warmup:]) * 1e6, unanswered
+    return np.array(rtts[warmup:]) * 1e6, np.array(bare[warmup:]) * 1e6, unanswered
 
 
-def bench_link(samples: int = 2000, warmup: int = 200, flood_seconds: float = 10.0) -> dict:
-    """Round-trip times in microseconds (p50, p99, max) per transport, with and without curve;
-    and the cost of a stranger's flood to the session (:func:`bench_flood`)."""
+def _pct(us: np.ndarray) -> dict[str, float]:
+    return {
+        "p50": float(np.percentile(us, 50)),
+        "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
+    }
+
+
+def bench_link(
+    samples: int = 2000,
+    warmup: int = 200,
+    flood_seconds: float | None = 10.0,
+    transports: tuple[str, ...] = ("tcp", "ipc"),
+    curves: tuple[bool, ...] = (False, True),
+) -> dict:
+    """Round-trip times in microseconds (p50, p99, max) per transport, with and without curve,
+    each beside its bare floor (:mod:`tribots.benchmarks.transport_floor`) measured in turns
+    with it; and the cost of a stranger's flood to the session (:func:`bench_flood`; None:
+    not measured). The headline keys are tcp's without curve, the first measured if absent."""
     tmp = tempfile.mkdtemp(prefix="tblink")
     out: dict = {}
     try:
-        generate_keys(os.path.join(tmp, "keys"))
-        client = load_client_keys(os.path.join(tmp, "keys"))
-        for transport in ("tcp", "ipc"):
-            for curve in (False, True):
+        keydir = os.path.join(tmp, "keys")
+        generate_keys(keydir)
+        client = load_client_keys(keydir)
+        for transport in transports:
+            for curve in curves:
                 ep = "tcp://127.0.0.1:*" if transport == "tcp" else f"ipc://{tmp}/link.sock"
-                extra = ["--curve", os.path.join(tmp, "keys")] if curve else []
+                bare_ep = "tcp://127.0.0.1:*" if transport == "tcp" else f"ipc://{tmp}/bare.sock"
+                keys = client if curve else None
+                extra = ["--curve", keydir] if curve else []
                 extra += ["--max-seconds", "300"]
+
+                @contextmanager
+                def floor(cmd: bytes, frame: bytes, bare_ep=bare_ep, curve=curve, keys=keys):
+                    with Peer(echo_argv(bare_ep, len(frame), keydir if curve else "")) as echo:
+                        with BareClient(echo.endpoint, cmd, keys) as c:
+                            yield c
+
                 with Peer(sim_serve_argv(ep, extra=extra)) as peer:
-                    us, lost = _measure(peer.endpoint, client if curve else None, samples, warmup)
+                    us, bare, lost = _measure(peer.endpoint, keys, samples, warmup, floor)
                 name = transport + ("_curve" if curve else "")
                 out[f"{name}_unanswered"] = lost
-                out[f"{name}_rtt_us_p50"] = float(np.percentile(us, 50))
-                out[f"{name}_rtt_us_p99"] = float(np.percentile(us, 99))
-                out[f"{name}_rtt_us_max"] = float(us.max())
+                for k, v in _pct(us).items():
+                    out[f"{name}_rtt_us_{k}"] = v
+                for k, v in _pct(bare).items():
+                    out[f"{name}_bare_rtt_us_{k}"] = v
+                out[f"{name}_rtt_p99_over_bare"] = out[f"{name}_rtt_us_p99"] / max(
+                    out[f"{name}_bare_rtt_us_p99"], 1e-9
+                )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    head = "tcp" if "tcp_rtt_us_p99" in out else transports[0] + ("_curve" if curves[0] else "")
+    ratio = out[f"{head}_rtt_p99_over_bare"]
+    flood = bench_flood(flood_seconds) if flood_seconds is not None else {}
     return {
-        "rtt_us_p99": out["tcp_rtt_us_p99"],
-        "rtt_us_p50": out["tcp_rtt_us_p50"],
+        "rtt_us_p99": out[f"{head}_rtt_us_p99"],
+        "rtt_us_p50": out[f"{head}_rtt_us_p50"],
+        "bare_rtt_us_p99": out[f"{head}_bare_rtt_us_p99"],
+        "bare_rtt_us_p50": out[f"{head}_bare_rtt_us_p50"],
+        "rtt_p99_over_bare": ratio,
+        "targets_met": {
+            "rtt_p99_over_bare": bool(ratio <= LINK_TARGETS["rtt_p99_over_bare_max"]),
+        },
         **out,
         "samples": samples,
         "server": "tribots sim serve --lockstep --preset lattice (a separate process)",
         "measures": "command sent -> the frame it caused received, on the controller",
-        **{f"flood_{k}": v for k, v in bench_flood(flood_seconds).items()},
+        "bare": "pyzmq DEALER -> ROUTER echo (a separate process) -> DEALER, the same sizes, "
+        "transport, socket options and CurveZMQ setting, in turns with the link",
+        "headline": head,
+        **{f"flood_{k}": v for k, v in flood.items()},
         "cores": os.cpu_count(),
         "load_1min": os.getloadavg()[0],
     }
