@@ -181,12 +181,8 @@ class Driver:
         """Send ``msg`` without blocking; its wire map if it left, else None."""
         if self.sock is None:
             return None
-        d = P.to_wire(msg, self.version)
-        data = P.pack(d)
-        try:
-            P.decode(data, version=self.version)
-        except P.BadMessage as e:
-            raise ValueError(str(e)) from None
+        d = P.checked_wire(msg, self.version)  # ValueError if the other side would drop it
+        data = P.pack_checked(d)
         try:
             self.sock.send(data, flags=zmq.NOBLOCK)
         except zmq.Again:
@@ -251,8 +247,10 @@ class Driver:
     def poll(self, timeout: float = 0.0) -> P.Frame | None:
         """The newest frame not handed out before, waiting at most ``timeout`` seconds."""
         deadline = self.clock() + max(0.0, timeout)
+        ready: bool | None = None  # whether a message waits: not known yet
         while True:
-            self._drain()
+            if ready is not False:
+                self._drain(ready)
             now = self.clock()
             self._service(now)
             if self._pending is not None:
@@ -266,7 +264,7 @@ class Driver:
             if left <= 0 or self._poller is None:
                 return None
             wait = min(left, self.hello_interval, self.heartbeat_s)
-            self._poller.poll(max(1, int(wait * 1000)))
+            ready = bool(self._poller.poll(max(1, int(wait * 1000))))  # blocks until one comes
 
     def wait_frame(
         self, timeout: float, pred: Callable[[P.Frame], bool] | None = None
@@ -280,8 +278,14 @@ class Driver:
             if self.clock() >= deadline:
                 return None
 
-    def _drain(self) -> None:
+    def _drain(self, ready: bool | None = None) -> None:
+        """Handle what has arrived, for at most ``DRAIN_BUDGET_S``. ``ready``: the poller has
+        just said a message waits. The poller is asked, not the socket, whether another one
+        does: a refused receive (``zmq.Again``) costs twice a poll here, on every cycle."""
         if self.sock is None:
+            return
+        poller = self._poller
+        if not ready and poller is not None and not poller.poll(0):
             return
         t_end = self.clock() + DRAIN_BUDGET_S
         while self.clock() < t_end:
@@ -299,6 +303,8 @@ class Driver:
                 self._handle(parts[0])
             except P.BadMessage as e:
                 self.drops.drop(e, f"robot side {self.endpoint}")
+            if poller is not None and not poller.poll(0):
+                return
 
     def _handle(self, data: bytes) -> None:
         d = P.unpack(data)

@@ -7,16 +7,17 @@ as one namespace (``from drivers import protocol as P``):
 - :mod:`~drivers.protocol.messages`: the limits, the decoded messages, :class:`BadMessage`,
   the version handshake;
 - :mod:`~drivers.protocol.encode`: a message to its wire map and bytes (:func:`encode` refuses
-  what the other side would drop);
+  what the other side would drop, checking the map before packing it);
 - :mod:`~drivers.protocol.decode`: bytes to a message (:func:`decode` raises
   :class:`BadMessage` for anything that is not exactly a valid message, and nothing else);
 - :mod:`~drivers.protocol.fields`: the typed, range-checked field access decoding uses;
+- :mod:`~drivers.protocol.hot`: the fast path of validation for the messages of every cycle;
 - :mod:`~drivers.protocol.drops`: :class:`DropCounter`, how both sides count what they drop.
 """
 
 from drivers.protocol.decode import decode, from_wire, unpack
 from drivers.protocol.drops import DropCounter
-from drivers.protocol.encode import encode, pack, to_wire
+from drivers.protocol.encode import checked_wire, encode, pack, pack_checked, to_wire
 from drivers.protocol.messages import (
     ACC_MAX_WIRE,
     CASE_COUNT_MAX,
@@ -113,10 +114,12 @@ __all__ = [
     "Status",
     "Truth",
     "Welcome",
+    "checked_wire",
     "decode",
     "encode",
     "from_wire",
     "pack",
+    "pack_checked",
     "pick_version",
     "to_wire",
     "unpack",

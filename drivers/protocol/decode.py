@@ -10,6 +10,7 @@ from typing import Any
 import msgpack
 
 from drivers.protocol.fields import Fields, type_name
+from drivers.protocol.hot import HOT
 from drivers.protocol.messages import (
     ACC_MAX_WIRE,
     CASE_COUNT_MAX,
@@ -88,7 +89,7 @@ def unpack(data: bytes) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise BadMessage("structure", f"top level is {type_name(obj)}, not a map")
     for k in obj:
-        if not isinstance(k, str):
+        if type(k) is not str:  # str or bytes (a bin key) is all msgpack gives here
             raise BadMessage("structure", f"map key {k!r:.40} is not a string")
     return obj
 
@@ -112,8 +113,19 @@ def decode(
 def from_wire(
     d: dict[str, Any], *, accept: frozenset[str] | None = None, version: int = PROTOCOL_VERSION
 ) -> Message:
-    """Validate a decoded map and build its message; :class:`BadMessage` if invalid."""
+    """Validate a decoded map and build its message; :class:`BadMessage` if invalid.
+
+    The messages of every cycle go down :mod:`drivers.protocol.hot` first; anything it does
+    not take comes here to the general parser, which accepts it or says exactly what is wrong.
+    """
     kind = d.get("type")
+    hot = HOT.get(kind) if type(kind) is str else None
+    if hot is not None:
+        v = d.get("v")
+        if type(v) is int and v == version and (accept is None or kind in accept):
+            msg = hot(d)
+            if msg is not None:
+                return msg
     if not isinstance(kind, str):
         raise BadMessage("field", "'type' missing or not a string")
     v = d.get("v")

@@ -1,11 +1,21 @@
-"""Messages to bytes: the wire map of each message, and encoding checked by decoding again."""
+"""Messages to bytes: the wire map of each message, checked before it is packed.
+
+The map is correct by construction in its shape (the keys, the nesting, numbers written as
+floats, flags as bools); what a message's values could still get wrong (a NaN, a number out
+of range, a name too long) is checked on the map by the same rules the receiving side
+applies (:func:`~drivers.protocol.decode.from_wire`, the messages of every cycle through
+:mod:`drivers.protocol.hot`), and the packed size against the limit. The bytes are not
+decoded again: ``tests/test_protocol_hot.py`` checks that what is encoded decodes to the same
+message, for every kind and at the bounds.
+"""
 
 from typing import Any
 
 import msgpack
 
-from drivers.protocol.decode import decode
+from drivers.protocol.decode import from_wire
 from drivers.protocol.messages import (
+    MAX_MESSAGE_BYTES,
     PROTOCOL_VERSION,
     TYPE_NAMES,
     BadMessage,
@@ -119,15 +129,31 @@ def pack(d: dict[str, Any]) -> bytes:
     return msgpack.packb(d, use_bin_type=True)
 
 
+def checked_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
+    """The msgpack map of ``msg``, valid for the other side; else ``ValueError`` saying why."""
+    d = to_wire(msg, version)
+    try:
+        from_wire(d, version=version)
+    except BadMessage as e:
+        raise ValueError(f"refusing to send an invalid {TYPE_NAMES[type(msg)]}: {e}") from None
+    return d
+
+
+def pack_checked(d: dict[str, Any], kind: str = "message") -> bytes:
+    """:func:`pack` of a map :func:`checked_wire` made, refused if above the size limit."""
+    data = msgpack.packb(d, use_bin_type=True)
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise ValueError(
+            f"refusing to send an invalid {kind}: size: {len(data)} bytes, "
+            f"the limit is {MAX_MESSAGE_BYTES}"
+        )
+    return data
+
+
 def encode(msg: Message, version: int = PROTOCOL_VERSION) -> bytes:
-    """The bytes of ``msg``, checked by decoding them again.
+    """The bytes of ``msg``.
 
     Raises ``ValueError`` if ``msg`` is not a valid message (a NaN, a number out of range, too
     big): this side never sends what the other side would drop.
     """
-    data = pack(to_wire(msg, version))
-    try:
-        decode(data, version=version)
-    except BadMessage as e:
-        raise ValueError(f"refusing to send an invalid {TYPE_NAMES[type(msg)]}: {e}") from None
-    return data
+    return pack_checked(checked_wire(msg, version), TYPE_NAMES[type(msg)])

@@ -90,6 +90,7 @@ class Bridge:
         self._stranger_budget = STRANGER_BUDGET
         self.ctx: zmq.Context | None = None
         self.sock: zmq.Socket | None = None
+        self._poller: zmq.Poller | None = None
         self._auth = None
         self.bound: str | None = None
         self.t0 = time.monotonic()
@@ -115,6 +116,8 @@ class Bridge:
             self.close()
             raise
         self.sock = sock
+        self._poller = zmq.Poller()
+        self._poller.register(sock, zmq.POLLIN)
         self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
         log.info(
             "bridge %s serving on %s (%s, %s%s)",
@@ -134,6 +137,7 @@ class Bridge:
                 log.exception("bridge: stopping the motors at close failed")
             self.sock.close(0)
             self.sock = None
+            self._poller = None
         if self._auth is not None:
             self._auth.stop()
             self._auth = None
@@ -163,8 +167,8 @@ class Bridge:
         assert self.sock is not None and self.bound is not None
         if on_ready is not None:
             on_ready(self.bound)
-        poller = zmq.Poller()
-        poller.register(self.sock, zmq.POLLIN)
+        poller = self._poller
+        assert poller is not None
         start = time.monotonic()
         end = start + max_seconds if max_seconds is not None else math.inf
         next_tick = start + self.cycle_s
@@ -307,8 +311,11 @@ class Bridge:
     # ------------------------------------------------------------------ receiving
 
     def _drain(self) -> None:
-        assert self.sock is not None
+        """Handle what has arrived, at most ``MAX_DRAIN`` messages. Whether another one waits
+        is asked of the poller: a refused receive (``zmq.Again``) costs twice a poll here."""
+        assert self.sock is not None and self._poller is not None
         self._stranger_budget = STRANGER_BUDGET
+        more = self._poller.poll
         for _ in range(MAX_DRAIN):
             try:
                 parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
@@ -332,6 +339,8 @@ class Bridge:
                 self._handle(ident, parts[1], t_rx)
             except P.BadMessage as e:
                 self.drops.drop(e, self._who(ident))
+            if not more(0):
+                return
 
     def _admit(self, ident: bytes, parts: list[bytes]) -> bool:
         """Whether a message is worth decoding. The session's controller: always. Anyone
