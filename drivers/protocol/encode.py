@@ -14,6 +14,7 @@ from typing import Any
 import msgpack
 
 from drivers.protocol.decode import from_wire
+from drivers.protocol.hot import HOT
 from drivers.protocol.messages import (
     MAX_MESSAGE_BYTES,
     PROTOCOL_VERSION,
@@ -36,8 +37,60 @@ def _vec(v: tuple[float, ...] | None) -> list[float] | None:
     return None if v is None else [float(x) for x in v]
 
 
+def _wire_frame(msg: Frame, version: int) -> dict[str, Any]:
+    f = msg.sensor
+    p, o, b = f.robot_pose, f.odometry, f.ball  # any length: the check refuses a wrong one
+    d: dict[str, Any] = {
+        "type": "frame",
+        "v": version,
+        "seq": f.seq,
+        "t": float(f.t),
+        "robot_pose": _vec(p),
+        "odometry": _vec(o),
+        "ball": _vec(b),
+        "motors_stopped": bool(f.motors_stopped),
+        "cmd_seq": msg.cmd_seq,
+    }
+    if msg.episode is not None:
+        e = msg.episode
+        d["episode"] = {
+            "id": e.id,
+            "cycle": e.cycle,
+            "outcome": e.outcome,
+            "time": float(e.time),
+            "reset_seq": e.reset_seq,
+        }
+    if msg.truth is not None:
+        tr = msg.truth
+        d["truth"] = {"t": float(tr.t), "robot": _vec(tr.robot), "ball": _vec(tr.ball)}
+    return d
+
+
+def _wire_cmd(msg: Command, version: int) -> dict[str, Any]:
+    c = msg.cmd
+    return {
+        "type": "cmd",
+        "v": version,
+        "seq": msg.seq,
+        "t": float(msg.t),
+        "frame_seq": msg.frame_seq,
+        "ax": float(c.ax),
+        "ay": float(c.ay),
+        "brake": bool(c.brake),
+        "face": _vec(c.face),
+    }
+
+
+_WIRE_HOT = {Frame: _wire_frame, Command: _wire_cmd}
+"""The maps of the messages of every cycle, written out as literals (the keys in the order
+the protocol's example bytes show, ``docs/protocol.md``)."""
+
+
 def to_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
     """The msgpack map of ``msg``."""
+    hot = _WIRE_HOT.get(type(msg))
+    if hot is not None:
+        return hot(msg, version)  # type: ignore[arg-type]
     kind = TYPE_NAMES[type(msg)]
     d: dict[str, Any] = {"type": kind, "v": version}
     if isinstance(msg, Hello):
@@ -65,40 +118,6 @@ def to_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
                 "noisy": s.noisy,
                 "max_time": float(s.max_time),
             }
-    elif isinstance(msg, Frame):
-        f = msg.sensor
-        d.update(
-            seq=f.seq,
-            t=float(f.t),
-            robot_pose=_vec(f.robot_pose),
-            odometry=_vec(f.odometry),
-            ball=_vec(f.ball),
-            motors_stopped=bool(f.motors_stopped),
-            cmd_seq=msg.cmd_seq,
-        )
-        if msg.episode is not None:
-            e = msg.episode
-            d["episode"] = {
-                "id": e.id,
-                "cycle": e.cycle,
-                "outcome": e.outcome,
-                "time": float(e.time),
-                "reset_seq": e.reset_seq,
-            }
-        if msg.truth is not None:
-            tr = msg.truth
-            d["truth"] = {"t": float(tr.t), "robot": _vec(tr.robot), "ball": _vec(tr.ball)}
-    elif isinstance(msg, Command):
-        c = msg.cmd
-        d.update(
-            seq=msg.seq,
-            t=float(msg.t),
-            frame_seq=msg.frame_seq,
-            ax=float(c.ax),
-            ay=float(c.ay),
-            brake=bool(c.brake),
-            face=_vec(c.face),
-        )
     elif isinstance(msg, Status):
         d.update(
             t=float(msg.t),
@@ -132,6 +151,9 @@ def pack(d: dict[str, Any]) -> bytes:
 def checked_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
     """The msgpack map of ``msg``, valid for the other side; else ``ValueError`` saying why."""
     d = to_wire(msg, version)
+    hot = HOT.get(d["type"])
+    if hot is not None and d["v"] == version and hot(d, False):
+        return d  # valid: the fast path's check, no message built
     try:
         from_wire(d, version=version)
     except BadMessage as e:

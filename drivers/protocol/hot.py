@@ -2,10 +2,12 @@
 
 Each function here takes a decoded wire map and returns its message when every field is of
 the exact type the encoder writes (``type(x) is float``, a list of floats, ``True``/``False``)
-and within its range, else None; nothing is raised. A None sends the map down the general
-parser (:mod:`drivers.protocol.decode`'s ``_p_*`` on :class:`~drivers.protocol.fields.Fields`),
-which accepts what the fast path would not take (an integer where a number goes) or raises the
-exact :class:`~drivers.protocol.messages.BadMessage`. So the fast path never widens what is
+and within its range, else None; nothing is raised. With ``build=False`` it only checks (the
+encoder's check of the map it is about to send): True for a valid map, None otherwise. A None
+sends the map down the general parser (:mod:`drivers.protocol.decode`'s ``_p_*`` on
+:class:`~drivers.protocol.fields.Fields`), which accepts what the fast path would not take
+(an integer where a number goes) or raises the exact
+:class:`~drivers.protocol.messages.BadMessage`. So the fast path never widens what is
 accepted: what it returns, the general parser returns too (``tests/test_protocol_hot.py``
 checks the two agree), and a bad message costs no more than before.
 
@@ -51,7 +53,7 @@ def _str_keys(m: dict) -> bool:
     return True
 
 
-def frame(d: dict[str, Any]) -> Frame | None:
+def frame(d: dict[str, Any], build: bool = True) -> Frame | bool | None:
     seq, t, cs, stopped = d.get("seq"), d.get("t"), d.get("cmd_seq"), d.get("motors_stopped")
     o = d.get("odometry")
     if not (
@@ -100,7 +102,8 @@ def frame(d: dict[str, Any]) -> Frame | None:
             and type(rs) is int and -1 <= rs <= _S
         ):  # fmt: skip
             return None
-        episode = EpisodeInfo(eid, cyc, out, et, rs)
+        if build:
+            episode = EpisodeInfo(eid, cyc, out, et, rs)
     truth = None
     tr = d.get("truth")
     if tr is not None:
@@ -123,12 +126,15 @@ def frame(d: dict[str, Any]) -> Frame | None:
             and type(b[3]) is float and -_V <= b[3] <= _V
         ):  # fmt: skip
             return None
-        truth = Truth(tt, tuple(r), tuple(b))  # type: ignore[arg-type]
+        if build:
+            truth = Truth(tt, tuple(r), tuple(b))  # type: ignore[arg-type]
+    if not build:
+        return True
     sensor = SensorFrame(seq, t, pose, tuple(o), ball, stopped)  # type: ignore[arg-type]
     return Frame(sensor, cs, episode, truth)
 
 
-def cmd(d: dict[str, Any]) -> Command | None:
+def cmd(d: dict[str, Any], build: bool = True) -> Command | bool | None:
     seq, t, fs = d.get("seq"), d.get("t"), d.get("frame_seq")
     ax, ay, brake = d.get("ax"), d.get("ay"), d.get("brake")
     if not (
@@ -149,28 +155,30 @@ def cmd(d: dict[str, Any]) -> Command | None:
         ):  # fmt: skip
             return None
         face = tuple(face)
+    if not build:
+        return True
     return Command(seq, DriveCommand(ax, ay, brake, face), fs, t)  # type: ignore[arg-type]
 
 
-def ping(d: dict[str, Any]) -> Ping | None:
+def ping(d: dict[str, Any], build: bool = True) -> Ping | bool | None:
     seq, t = d.get("seq"), d.get("t")
     if type(seq) is int and 0 <= seq <= _S and type(t) is float and 0.0 <= t <= _T:
-        return Ping(seq, t)
+        return Ping(seq, t) if build else True
     return None
 
 
-def pong(d: dict[str, Any]) -> Pong | None:
+def pong(d: dict[str, Any], build: bool = True) -> Pong | bool | None:
     seq, t, n = d.get("seq"), d.get("t"), d.get("dropped")
     if (
         type(seq) is int and 0 <= seq <= _S
         and type(t) is float and 0.0 <= t <= _T
         and type(n) is int and 0 <= n <= _S
     ):  # fmt: skip
-        return Pong(seq, t, n)
+        return Pong(seq, t, n) if build else True
     return None
 
 
-def status(d: dict[str, Any]) -> Status | None:
+def status(d: dict[str, Any], build: bool = True) -> Status | bool | None:
     t, stopped, reason, cs = d.get("t"), d.get("motors_stopped"), d.get("reason"), d.get("cmd_seq")
     if (
         type(t) is float and 0.0 <= t <= _T
@@ -178,7 +186,7 @@ def status(d: dict[str, Any]) -> Status | None:
         and type(reason) is str and reason in STATUS_REASONS
         and type(cs) is int and -1 <= cs <= _S
     ):  # fmt: skip
-        return Status(t, stopped, reason, cs)
+        return Status(t, stopped, reason, cs) if build else True
     return None
 
 

@@ -11,6 +11,9 @@ a bare pyzmq DEALER/ROUTER round trip of messages of the same sizes on the same 
 socket options and CurveZMQ setting, timed in turns with the link in the same run (this
 machine's speed varies from minute to minute). ``rtt_p99_over_bare`` is the one over the other
 (tcp without curve, the link's default); the target is at most 2 (:data:`LINK_TARGETS`).
+On a loaded machine the wall-clock tails are the scheduler's more than the link's, so the CPU
+both sides spend per round trip is given too (``*_cpu_us_per_rtt``, this process's and the
+server's, beside the floor's): the link's own cost, whatever the load.
 
 The flood figures (``flood_*``, :func:`bench_flood`; issue 12, defect 9) measure what a stranger
 on the same port costs the session: a realtime bridge process (dummy backend), this process
@@ -21,6 +24,7 @@ it, in the same run; ``flood_interval_p99_ratio`` is the one over the other.
 """
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -31,6 +35,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,29 +63,61 @@ LINK_TARGETS = {"rtt_p99_over_bare_max": 2.0}
 bare DEALER/ROUTER round trip of the same messages (issue 13, part 3)."""
 
 
+@dataclass
+class _Measured:
+    """One transport's round trips (s) and the CPU they took (s), the link's and the floor's."""
+
+    rtts: list[float] = field(default_factory=list)
+    bare: list[float] = field(default_factory=list)
+    unanswered: int = 0
+    cpu: float = 0.0
+    """This process's CPU in the timed round trips of the link, then the server's added."""
+    bare_cpu: float = 0.0
+
+
+def process_cpu_s(pid: int) -> float:
+    """CPU time (user + system, all threads) of process ``pid`` so far; NaN if unknown (not
+    Linux). In clock ticks (10 ms): read over a whole measurement, not one round trip."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rpartition(")")[2].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return math.nan
+
+
 def _measure(
-    endpoint: str, keys, samples: int, warmup: int, floor: Callable[[bytes, bytes], Any]
-) -> tuple[np.ndarray, np.ndarray, int]:
-    """Round trips in microseconds, those of the bare floor taking turns with them (``floor``
-    is given the first command's and frame's bytes and returns a started
-    :class:`~tribots.benchmarks.transport_floor.BareClient`, a context manager), and the
-    commands never answered (at most a few: a second welcome, to a hello repeated while the
-    server was slow to answer the first, makes the driver skip the frame waiting; the next
-    command is answered)."""
+    endpoint: str,
+    keys,
+    samples: int,
+    warmup: int,
+    floor: Callable[[bytes, bytes], Any],
+    server_pid: int,
+) -> _Measured:
+    """Round trips of the link, and those of the bare floor taking turns with them (``floor``
+    is given the first command's and frame's bytes and returns a context manager giving a
+    started :class:`~tribots.benchmarks.transport_floor.BareClient` and its echo's pid);
+    the commands never answered (at most a few: a second welcome, to a hello repeated while
+    the server was slow to answer the first, makes the driver skip the frame waiting; the
+    next command is answered); and the CPU each took on both sides (the server's includes the
+    resets between episodes and its heartbeats)."""
     step = DriveAtBall()
-    rtts: list[float] = []
-    bare: list[float] = []
-    unanswered = 0
+    m = _Measured()
+    rtts, bare = m.rtts, m.bare
+    cpu = time.process_time
     with Driver(endpoint, curve=keys, name="bench") as d:
         frame = d.wait_frame(20.0)
         if frame is None:
             raise RuntimeError(f"no frame from {endpoint}")
         cmd_bytes = P.encode(P.Command(1, step(frame.sensor), frame.sensor.seq, 1.0), d.version)
-        with floor(cmd_bytes, P.encode(frame, d.version)) as client:
+        with floor(cmd_bytes, P.encode(frame, d.version)) as (client, echo_pid):
+            server0, echo0 = process_cpu_s(server_pid), process_cpu_s(echo_pid)
             end = time.monotonic() + 120.0
             while len(rtts) < samples + warmup and time.monotonic() < end:
                 if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
+                    c0 = cpu()
                     bare += client.round_trips(BARE_BLOCK)  # the floor's turn
+                    m.bare_cpu += cpu() - c0
                 if frame.episode is not None and frame.episode.outcome != "running":
                     r = d.reset()
                     f = d.wait_frame(
@@ -91,19 +128,24 @@ def _measure(
                     frame = f
                     continue
                 cmd = step(frame.sensor)
+                c0 = cpu()
                 t0 = time.perf_counter()
                 seq = d.send(cmd, frame.sensor.seq)
                 f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
                 t1 = time.perf_counter()
+                m.cpu += cpu() - c0
                 if f is None:
-                    unanswered += 1
-                    if unanswered > 5 or d.last_frame is None:
+                    m.unanswered += 1
+                    if m.unanswered > 5 or d.last_frame is None:
                         raise RuntimeError(f"no frame answered command {seq}")
                     frame = d.last_frame
                     continue
                 rtts.append(t1 - t0)
                 frame = f
-    return np.array(rtts[warmup:]) * 1e6, np.array(bare[warmup:]) * 1e6, unanswered
+            m.cpu += process_cpu_s(server_pid) - server0
+            m.bare_cpu += process_cpu_s(echo_pid) - echo0
+    m.rtts, m.bare = rtts[warmup:], bare[warmup:]
+    return m
 
 
 def _pct(us: np.ndarray) -> dict[str, float]:
@@ -143,19 +185,25 @@ def bench_link(
                 def floor(cmd: bytes, frame: bytes, bare_ep=bare_ep, curve=curve, keys=keys):
                     with Peer(echo_argv(bare_ep, len(frame), keydir if curve else "")) as echo:
                         with BareClient(echo.endpoint, cmd, keys) as c:
-                            yield c
+                            yield c, echo.proc.pid
 
                 with Peer(sim_serve_argv(ep, extra=extra)) as peer:
-                    us, bare, lost = _measure(peer.endpoint, keys, samples, warmup, floor)
+                    m = _measure(peer.endpoint, keys, samples, warmup, floor, peer.proc.pid)
                 name = transport + ("_curve" if curve else "")
-                out[f"{name}_unanswered"] = lost
+                out[f"{name}_unanswered"] = m.unanswered
+                us, bare = np.array(m.rtts) * 1e6, np.array(m.bare) * 1e6
                 for k, v in _pct(us).items():
                     out[f"{name}_rtt_us_{k}"] = v
                 for k, v in _pct(bare).items():
                     out[f"{name}_bare_rtt_us_{k}"] = v
-                out[f"{name}_rtt_p99_over_bare"] = out[f"{name}_rtt_us_p99"] / max(
-                    out[f"{name}_bare_rtt_us_p99"], 1e-9
-                )
+                for q in ("p50", "p99"):
+                    out[f"{name}_rtt_{q}_over_bare"] = out[f"{name}_rtt_us_{q}"] / max(
+                        out[f"{name}_bare_rtt_us_{q}"], 1e-9
+                    )
+                n, nb = len(m.rtts) + warmup, len(m.bare) + warmup
+                out[f"{name}_cpu_us_per_rtt"] = m.cpu / n * 1e6
+                out[f"{name}_bare_cpu_us_per_rtt"] = m.bare_cpu / nb * 1e6
+                out[f"{name}_cpu_over_bare"] = m.cpu / n / max(m.bare_cpu / nb, 1e-12)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     head = "tcp" if "tcp_rtt_us_p99" in out else transports[0] + ("_curve" if curves[0] else "")
@@ -167,6 +215,10 @@ def bench_link(
         "bare_rtt_us_p99": out[f"{head}_bare_rtt_us_p99"],
         "bare_rtt_us_p50": out[f"{head}_bare_rtt_us_p50"],
         "rtt_p99_over_bare": ratio,
+        "rtt_p50_over_bare": out[f"{head}_rtt_p50_over_bare"],
+        "cpu_us_per_rtt": out[f"{head}_cpu_us_per_rtt"],
+        "bare_cpu_us_per_rtt": out[f"{head}_bare_cpu_us_per_rtt"],
+        "cpu_over_bare": out[f"{head}_cpu_over_bare"],
         "targets_met": {
             "rtt_p99_over_bare": bool(ratio <= LINK_TARGETS["rtt_p99_over_bare_max"]),
         },
