@@ -228,3 +228,23 @@ def test_the_flood_bench_runs_and_the_bridge_counts_the_strangers_messages():
     assert r["bridge_dropped_share"] <= 1.0  # the bridge dropped only what the stranger sent
     assert r["frames"] > 1 and r["quiet_frames"] > 2
     assert set(r["targets_met"]) == {"interval_p99", "watchdog"}
+
+
+def test_the_link_bench_reports_its_bare_floor_and_the_ratios():
+    """``tribots bench link``, short and on tcp only: every round trip is set beside a bare
+    DEALER/ROUTER round trip of the same messages measured in the same run, and the ratios
+    and CPU figures are there (nothing here is a timing: the figures are for reading)."""
+    from tribots.benchmarks.link import LINK_TARGETS, bench_link
+
+    r = bench_link(samples=60, warmup=10, flood_seconds=None, transports=("tcp",), curves=(False,))
+    assert r["headline"] == "tcp"
+    for key in ("rtt_us_p50", "rtt_us_p99", "bare_rtt_us_p50", "bare_rtt_us_p99",
+                "tcp_bare_rtt_us_max", "cpu_us_per_rtt", "bare_cpu_us_per_rtt"):  # fmt: skip
+        assert r[key] > 0, key
+    assert r["rtt_p99_over_bare"] == r["rtt_us_p99"] / r["bare_rtt_us_p99"]
+    assert r["rtt_p50_over_bare"] == r["tcp_rtt_p50_over_bare"]
+    assert r["cpu_over_bare"] == r["tcp_cpu_over_bare"] > 0
+    assert r["targets_met"] == {
+        "rtt_p99_over_bare": r["rtt_p99_over_bare"] <= LINK_TARGETS["rtt_p99_over_bare_max"]
+    }
+    assert r["tcp_unanswered"] <= 5 and not any(k.startswith("flood_") for k in r)
