@@ -24,7 +24,12 @@ def make_cases(preset: Preset, n: int, seed: int = DEFAULT_TEST_SEED) -> np.ndar
     """
     if n < 0:
         raise ValueError(f"number of cases must be >= 0, got {n}")
-    rng = np.random.default_rng(seed)
+    return draw_cases(preset, n, np.random.default_rng(seed))
+
+
+def draw_cases(preset: Preset, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` initial states drawn from ``rng`` (the distribution of :func:`make_cases`, which
+    is this with a fresh generator of its seed); environments reset from their own ``rng``."""
     r = np.sqrt(rng.uniform(preset.r_min**2, preset.r_max**2, n))
     phi = rng.uniform(-preset.half_angle, preset.half_angle, n)
     speed = rng.uniform(preset.ball_speed_min, preset.vb_max, n)

@@ -1,0 +1,112 @@
+"""The one numba kernel of the environments: every environment of a batch advanced by one
+action of the MDP (24 physics steps, 0.24 s), as training's ``run_action`` and the batch
+scorer's ``BatchSim`` step it, with the rewards, outcomes and observations of the MDP.
+
+The single environment is a batch of one, so the single and the vector environment are the
+same computation; the tests hold both to the batch scorer (``tribots eval``).
+"""
+
+import numpy as np
+from numba import njit
+
+from sim.physics import physics_step
+from tribots.core.constants import CYCLE_STEPS
+from tribots.core.mdp import (
+    FAIL_VALUE,
+    INTERCEPT_REWARD,
+    STEP_REWARD,
+    action_acceleration,
+    leaves_working_area,
+    row_mdp_state,
+)
+from tribots.core.model import clip_acceleration
+from tribots.core.state import BUX, BUY, INTERCEPT, RUNNING, TIMEOUT
+
+EXIT = 4
+"""Outcome code of an episode ended by the ball leaving the working area (a failing end of
+the MDP, like a touch that is not an intercept); the simulator's codes are 0..3."""
+
+
+@njit(cache=True)
+def step_intercepts(
+    states: np.ndarray,
+    history: np.ndarray,
+    steps_done: np.ndarray,
+    prev_acc: np.ndarray,
+    actions: np.ndarray,
+    resetting: np.ndarray,
+    v_max: float,
+    hold_cycles: int,
+    cmd_delay_cycles: int,
+    obs_delay_cycles: int,
+    max_steps: int,
+    exits_fail: int,
+    x_lo: float,
+    x_hi: float,
+    y_max: float,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    outcome: np.ndarray,
+) -> None:
+    """Advance every environment not ``resetting`` by one action; fill ``obs``, ``reward`` and
+    ``outcome`` (``RUNNING``, ``INTERCEPT``, ``CONTACT``, ``TIMEOUT`` or ``EXIT``).
+
+    ``actions[i]`` (0..7) is held ``hold_cycles`` control cycles; the previous action
+    (``prev_acc``, zero after a reset) acts for the first ``cmd_delay_cycles`` of them. The
+    observation is the MDP state of the state at the start of the control cycle
+    ``obs_delay_cycles - 1`` before the last one stepped (the state now without a delay), as
+    ``BatchSim.observe`` gives it; ``history[i, c % obs_delay_cycles]`` keeps the state at
+    the start of cycle c. ``steps_done[i]`` counts physics steps since the reset; at
+    ``max_steps`` an episode times out (a touch on that step wins). A resetting environment
+    (state already drawn, counters cleared by the caller) only gets its observation.
+    """
+    n = states.shape[0]
+    x = np.empty(obs.shape[1])
+    d = obs_delay_cycles
+    cmd_steps = cmd_delay_cycles * CYCLE_STEPS
+    hold = hold_cycles * CYCLE_STEPS
+    for i in range(n):
+        s = states[i]
+        if resetting[i]:
+            row_mdp_state(s, x)
+            obs[i, :] = x
+            reward[i] = 0.0
+            outcome[i] = RUNNING
+            continue
+        ax, ay = action_acceleration(actions[i], s[BUX], s[BUY])
+        ax, ay = clip_acceleration(ax, ay)
+        px = prev_acc[i, 0]
+        py = prev_acc[i, 1]
+        o = RUNNING
+        t = steps_done[i]
+        for j in range(hold):
+            if d > 0 and t % CYCLE_STEPS == 0:
+                history[i, (t // CYCLE_STEPS) % d, :] = s
+            if j < cmd_steps:
+                o = physics_step(s, px, py, v_max)
+            else:
+                o = physics_step(s, ax, ay, v_max)
+            t += 1
+            if o != RUNNING:
+                break
+            if t >= max_steps:
+                o = TIMEOUT
+                break
+        steps_done[i] = t
+        prev_acc[i, 0] = ax
+        prev_acc[i, 1] = ay
+        if d > 0:
+            c = max(0, (t - 1) // CYCLE_STEPS - d + 1)
+            row_mdp_state(history[i, c % d], x)
+        else:
+            row_mdp_state(s, x)
+        obs[i, :] = x
+        if o == RUNNING and exits_fail == 1 and leaves_working_area(x, x_lo, x_hi, y_max):
+            o = EXIT
+        if o == INTERCEPT:
+            reward[i] = STEP_REWARD + INTERCEPT_REWARD
+        elif o == RUNNING or o == TIMEOUT:
+            reward[i] = STEP_REWARD
+        else:
+            reward[i] = FAIL_VALUE
+        outcome[i] = o
