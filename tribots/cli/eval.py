@@ -21,7 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     from sim.cases import DEFAULT_TEST_SEED
 
     p = add_command(sub, "eval", "score a policy on the seeded test set of a preset", run)
-    p.add_argument("--policy", required=True, help="policy name (naive, catch) or policy file")
+    p.add_argument(
+        "--policy",
+        required=True,
+        help="policy name (naive, catch), policy file, or module:callable (from the 5-D "
+        "observation of tribots/Intercept-v0 to an action index 0..7)",
+    )
     p.add_argument(
         "--preset", help=f"one of {preset_names()} (default: the policy's, else lattice)"
     )
@@ -42,7 +47,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sim import score_policy
-    from tribots.learning.policies import PolicyFileError, PolicyNotFound, load_policy
+    from tribots.learning.policies import (
+        ExternalPolicyError,
+        PolicyFileError,
+        PolicyNotFound,
+        load_policy,
+    )
 
     lookahead = lookahead_arg(args) or 0
     try:
@@ -55,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
             f"note: {args.policy} was trained on preset {trained_on}, scoring it on {preset.name}",
             file=sys.stderr,
         )
-    s = score_policy(policy, preset, args.cases, args.seed)
+    try:
+        s = score_policy(policy, preset, args.cases, args.seed)
+    except ExternalPolicyError as e:
+        raise UsageError(str(e)) from None
     lo, hi = s.intercept_ci95
     clo, chi = s.contact_ci95
     tlo, thi = s.mean_time_ci95

@@ -1,4 +1,5 @@
-"""Turning a ``--policy`` argument into a policy: a registered name or a policy file."""
+"""Turning a ``--policy`` argument into a policy: a registered name, a policy file, or a
+``module:callable`` trained outside (:mod:`tribots.learning.external`)."""
 
 from pathlib import Path
 
@@ -6,6 +7,7 @@ from sim import make_policy, policy_names
 from sim.policies import Policy
 from tribots.core.policyfile import PolicyFileError, load_policy_file
 from tribots.learning.batch_policy import LearnedPolicy
+from tribots.learning.external import CallablePolicy, ExternalPolicyError, is_callable_spec
 
 
 class PolicyNotFound(ValueError):
@@ -24,12 +26,17 @@ def load_policy(spec: str, lookahead: int = 0) -> tuple[Policy, str | None]:
             raise ValueError(f"--lookahead is for learned policies; {spec!r} does not plan")
         return make_policy(spec), None
     path = Path(spec)
+    if not path.exists() and is_callable_spec(spec):
+        if lookahead:
+            raise ValueError(f"--lookahead is for learned policies; {spec!r} does not plan")
+        return CallablePolicy.load(spec), None
     if not path.exists():
         raise PolicyNotFound(
-            f"{spec!r} is neither a known policy ({', '.join(policy_names())}) nor a file"
+            f"{spec!r} is neither a known policy ({', '.join(policy_names())}), a file, "
+            "nor a module:callable"
         )
     pf = load_policy_file(path)
     return LearnedPolicy.from_file(pf, name=path.name, lookahead=lookahead), pf.preset
 
 
-__all__ = ["PolicyFileError", "PolicyNotFound", "load_policy"]
+__all__ = ["ExternalPolicyError", "PolicyFileError", "PolicyNotFound", "load_policy"]

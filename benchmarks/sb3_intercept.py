@@ -1,0 +1,194 @@
+"""The anchor a user would pick instead of our Q-learning: Stable-Baselines3 DQN or PPO
+trained on ``tribots/Intercept-v0`` and scored like ``tribots eval``.
+
+Trains for ``--transitions`` (default 25 M, what our Q-learning uses) or ``--wall-seconds``
+(default 3600), whichever ends first, on one core (``torch.set_num_threads(1)``); saves the
+model; scores its greedy policy with the batch scorer on the standard test set (50,000
+lattice cases, seed 2006) through the ``module:callable`` path ``tribots eval --policy``
+takes; writes a JSON record and a markdown row.
+
+Needs the ``rl`` extra (``pip install -e '.[rl]'``; not needed by the suite). Example:
+
+    python benchmarks/sb3_intercept.py --algo dqn --wall-seconds 1500 --out /tmp/sb3-run
+
+The saved model scores again with
+``TRIBOTS_SB3_MODEL=/tmp/sb3-run/dqn.zip tribots eval --policy sb3_intercept:policy``
+run from ``benchmarks/``.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+MODEL_ENV = "TRIBOTS_SB3_MODEL"
+"""The saved model :data:`policy` plays (a path to an SB3 .zip)."""
+
+
+def _load_model(path: str):
+    from stable_baselines3 import DQN, PPO
+
+    for cls in (DQN, PPO):
+        try:
+            return cls.load(path, device="cpu")
+        except (ValueError, KeyError, TypeError):
+            continue
+    raise SystemExit(f"{path}: not a saved DQN or PPO model")
+
+
+class SB3Policy:
+    """The greedy action of a saved SB3 model, for the batch scorer: a ``batch`` callable
+    from observations (n, 5) to actions (n,) (see ``tribots.learning.external``)."""
+
+    batch = True
+
+    def __init__(self) -> None:
+        self._model = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self._model is None:
+            path = os.environ.get(MODEL_ENV)
+            if not path:
+                raise SystemExit(f"set {MODEL_ENV} to the saved model's path")
+            self._model = _load_model(path)
+        actions, _ = self._model.predict(np.asarray(obs, dtype=np.float64), deterministic=True)
+        return np.asarray(actions).reshape(-1)
+
+
+policy = SB3Policy()
+"""``sb3_intercept:policy``: the model named by ``TRIBOTS_SB3_MODEL``."""
+
+
+def make_env(preset: str, n_envs: int, seed: int):
+    """SB3's DummyVecEnv of single ``tribots/Intercept-v0`` environments."""
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import tribots.envs  # noqa: F401  (registers tribots/Intercept-v0)
+
+    return make_vec_env(
+        lambda: gym.make("tribots/Intercept-v0", preset=preset), n_envs=n_envs, seed=seed
+    )
+
+
+def make_model(algo: str, env, seed: int, transitions: int):
+    """SB3's defaults but for the MDP's discount (0.92) and exploration over 2 M steps."""
+    from stable_baselines3 import DQN, PPO
+
+    if algo == "dqn":
+        return DQN(
+            "MlpPolicy",
+            env,
+            gamma=0.92,
+            exploration_fraction=min(1.0, 2_000_000 / transitions),
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+    return PPO("MlpPolicy", env, gamma=0.92, n_steps=256, seed=seed, device="cpu", verbose=0)
+
+
+def budget_callback(wall_seconds: float, log_every: float, log):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Budget(BaseCallback):
+        """Stops at the wall-time budget; a progress line every ``log_every`` seconds."""
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+            self.last = self.t0
+
+        def _on_step(self) -> bool:
+            now = time.perf_counter()
+            if now - self.last >= log_every:
+                self.last = now
+                el = now - self.t0
+                log(
+                    f"{self.num_timesteps:>12,} transitions  {el:7.0f} s  "
+                    f"{self.num_timesteps / el:8,.0f}/s  "
+                    f"{max(0.0, wall_seconds - el):6.0f} s left of the budget"
+                )
+            return now - self.t0 < wall_seconds
+
+    return Budget()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--algo", choices=("dqn", "ppo"), required=True)
+    ap.add_argument("--preset", default="lattice")
+    ap.add_argument("--transitions", type=int, default=25_000_000)
+    ap.add_argument("--wall-seconds", type=float, default=3600.0)
+    ap.add_argument("--n-envs", type=int, default=8)
+    ap.add_argument("--cases", type=int, default=50_000, help="test cases to score on")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("sb3-run"))
+    ap.add_argument("--log-every", type=float, default=30.0, help="seconds between lines")
+    args = ap.parse_args(argv)
+
+    import stable_baselines3
+    import torch
+
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    def log(line: str) -> None:
+        print(f"[{args.algo}] {line}", flush=True)
+
+    env = make_env(args.preset, args.n_envs, args.seed)
+    model = make_model(args.algo, env, args.seed, args.transitions)
+    log(f"training on {args.preset}: {args.transitions:,} transitions or {args.wall_seconds:g} s")
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=args.transitions,
+        callback=budget_callback(args.wall_seconds, args.log_every, log),
+    )
+    train_seconds = time.perf_counter() - t0
+    transitions = int(model.num_timesteps)
+    model_path = args.out / f"{args.algo}.zip"
+    model.save(model_path)
+    log(f"trained {transitions:,} transitions in {train_seconds:.0f} s; saved {model_path}")
+
+    from sim.presets import get_preset
+    from sim.scoring import score_policy
+    from tribots.learning.policies import load_policy
+
+    os.environ[MODEL_ENV] = str(model_path.resolve())
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    scored, _ = load_policy("sb3_intercept:policy")
+    s = score_policy(scored, get_preset(args.preset), args.cases)
+    record = {
+        "algo": args.algo,
+        "preset": args.preset,
+        "transitions": transitions,
+        "transitions_budget": args.transitions,
+        "train_seconds": train_seconds,
+        "wall_seconds_budget": args.wall_seconds,
+        "n_envs": args.n_envs,
+        "seed": args.seed,
+        "score": s.to_dict(),
+        "model": str(model_path),
+        "versions": {
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "python": platform.python_version(),
+        },
+    }
+    (args.out / f"{args.algo}.json").write_text(json.dumps(record, indent=2) + "\n")
+    row = (
+        f"| SB3 {args.algo.upper()} | {100 * s.intercept:.1f}% | {s.mean_time:.2f} s | "
+        f"{transitions / 1e6:.2f} M | {train_seconds:.0f} s |"
+    )
+    with open(args.out / "sb3.md", "a") as f:
+        f.write(row + "\n")
+    log(f"intercept {100 * s.intercept:.1f}% on {s.cases} {args.preset} cases: {row}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
