@@ -36,6 +36,7 @@ ENTRY_POINT_GROUP = "tribots.behaviours"
 BUILTINS: dict[str, str] = {
     "priority": "behaviours.arbitrator:PriorityArbitrator",
     "learned_intercept": "behaviours.learned:LearnedIntercept",
+    "external_intercept": "behaviours.external:ExternalIntercept",
     "catch": "behaviours.catch:CatchIntercept",
     "chase_ball": "behaviours.handcoded:ChaseBall",
     "approach_still_ball": "behaviours.handcoded:ApproachStillBall",

@@ -33,10 +33,11 @@ MODEL_ENV = "TRIBOTS_SB3_MODEL"
 def _load_model(path: str):
     from stable_baselines3 import DQN, PPO
 
-    for cls in (DQN, PPO):
+    first = PPO if "ppo" in Path(path).stem.lower() else DQN
+    for cls in (first, DQN if first is PPO else PPO):
         try:
             return cls.load(path, device="cpu")
-        except (ValueError, KeyError, TypeError):
+        except Exception:  # noqa: BLE001  (the other algorithm's file)
             continue
     raise SystemExit(f"{path}: not a saved DQN or PPO model")
 
