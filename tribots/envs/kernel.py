@@ -9,8 +9,8 @@ same computation; the tests hold both to the batch scorer (``tribots eval``).
 import numpy as np
 from numba import njit
 
-from sim.physics import physics_step
 from tribots.core.constants import CYCLE_STEPS
+from tribots.core.contact import touch_outcome
 from tribots.core.mdp import (
     FAIL_VALUE,
     INTERCEPT_REWARD,
@@ -19,8 +19,23 @@ from tribots.core.mdp import (
     leaves_working_area,
     row_mdp_state,
 )
-from tribots.core.model import clip_acceleration
-from tribots.core.state import BUX, BUY, INTERCEPT, RUNNING, TIMEOUT
+from tribots.core.model import clip_acceleration, motion
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    HEADING,
+    INTERCEPT,
+    OMEGA,
+    RUNNING,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    TIMEOUT,
+)
 
 EXIT = 4
 """Outcome code of an episode ended by the ball leaving the working area (a failing end of
@@ -57,8 +72,8 @@ def step_intercepts(
     ``obs_delay_cycles - 1`` before the last one stepped (the state now without a delay), as
     ``BatchSim.observe`` gives it; ``history[i, c % obs_delay_cycles]`` keeps the state at
     the start of cycle c. ``steps_done[i]`` counts physics steps since the reset; at
-    ``max_steps`` an episode times out (a touch on that step wins). A resetting environment
-    (state already drawn, counters cleared by the caller) only gets its observation.
+    ``max_steps`` an episode times out (a touch on that step wins). A resetting environment (its
+    new state already drawn) has its counters cleared and only gets its observation.
     """
     n = states.shape[0]
     x = np.empty(obs.shape[1])
@@ -68,30 +83,49 @@ def step_intercepts(
     for i in range(n):
         s = states[i]
         if resetting[i]:
+            steps_done[i] = 0
+            prev_acc[i, 0] = 0.0
+            prev_acc[i, 1] = 0.0
             row_mdp_state(s, x)
             obs[i, :] = x
             reward[i] = 0.0
             outcome[i] = RUNNING
             continue
-        ax, ay = action_acceleration(actions[i], s[BUX], s[BUY])
+        ux = s[BUX]
+        uy = s[BUY]
+        ax, ay = action_acceleration(actions[i], ux, uy)
         ax, ay = clip_acceleration(ax, ay)
         px = prev_acc[i, 0]
         py = prev_acc[i, 1]
+        # the row in scalars for the loop, as tribots.core.planner.rollout_action keeps it: the
+        # same numbers as sim.physics.physics_step at a third less time
+        rx, ry, vx, vy, h, w, bx, by, sp = (
+            s[RX], s[RY], s[RVX], s[RVY], s[HEADING], s[OMEGA], s[BX], s[BY], s[BSPEED]
+        )  # fmt: skip
         o = RUNNING
         t = steps_done[i]
         for j in range(hold):
             if d > 0 and t % CYCLE_STEPS == 0:
-                history[i, (t // CYCLE_STEPS) % d, :] = s
+                r = history[i, (t // CYCLE_STEPS) % d]
+                r[RX], r[RY], r[RVX], r[RVY], r[HEADING], r[OMEGA] = rx, ry, vx, vy, h, w
+                r[BX], r[BY], r[BUX], r[BUY], r[BSPEED] = bx, by, ux, uy, sp
             if j < cmd_steps:
-                o = physics_step(s, px, py, v_max)
+                cx, cy = px, py
             else:
-                o = physics_step(s, ax, ay, v_max)
+                cx, cy = ax, ay
+            rx, ry, vx, vy, h, w, bx, by, sp = motion(
+                rx, ry, vx, vy, h, w, bx, by, ux, uy, sp, cx, cy, v_max
+            )
+            o = touch_outcome(rx, ry, h, vx, vy, bx, by, ux, uy, sp)
             t += 1
             if o != RUNNING:
                 break
             if t >= max_steps:
                 o = TIMEOUT
                 break
+        s[RX], s[RY], s[RVX], s[RVY], s[HEADING], s[OMEGA], s[BX], s[BY], s[BSPEED] = (
+            rx, ry, vx, vy, h, w, bx, by, sp
+        )  # fmt: skip
         steps_done[i] = t
         prev_acc[i, 0] = ax
         prev_acc[i, 1] = ay

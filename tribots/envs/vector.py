@@ -1,0 +1,172 @@
+"""``InterceptVectorEnv``: N intercept environments stepped together in one numba call per
+0.24 s step (the kernel the single environment runs, :mod:`tribots.envs.kernel`).
+
+Each sub-environment is :class:`tribots.envs.intercept.InterceptEnv` (same observation,
+actions, rewards, ends). Autoreset is Gymnasium 1.x's default, ``NEXT_STEP``: the step after a
+sub-environment's episode ends ignores its action and returns the first observation of a new
+episode, drawn from the test-case distribution, with reward 0 and neither terminated nor
+truncated. ``info`` holds ``outcome`` (codes: 0 running, 1 intercept, 2 contact, 3 timeout,
+4 exit; names in ``InterceptEnv``'s ``OUTCOMES``) and ``time`` (s) per sub-environment.
+"""
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils.seeding import np_random
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from sim.cases import draw_cases
+from sim.presets import Preset
+from tribots.core.constants import ACTION_CYCLES, PHYSICS_DT
+from tribots.core.mdp import N_ACTIONS, STATE_DIM
+from tribots.core.state import RUNNING, STATE_SIZE, TIMEOUT
+from tribots.envs.config import env_config, named_case
+from tribots.envs.kernel import step_intercepts
+from tribots.envs.noise import add_noise
+
+
+class InterceptVectorEnv(VectorEnv):
+    """``num_envs`` intercept environments on the batch kernel (module docstring)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        preset: "str | Preset" = "lattice",
+        noisy: bool = False,
+        command_delay_cycles: int | None = None,
+        observation_delay_cycles: int | None = None,
+        exits_fail: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs}")
+        if render_mode is not None:
+            raise ValueError("the vector environment does not render; use InterceptEnv")
+        self.config = env_config(
+            preset, noisy, command_delay_cycles, observation_delay_cycles, exits_fail
+        )
+        n = self.num_envs = int(num_envs)
+        self.render_mode = None
+        lo, hi = self.config.observation_bounds()
+        self.single_observation_space = spaces.Box(lo, hi, (STATE_DIM,), np.float64)
+        self.single_action_space = spaces.Discrete(N_ACTIONS)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        p = self.config.preset
+        self._states = np.zeros((n, STATE_SIZE))
+        self._history = np.zeros((n, max(1, p.observation_delay_cycles), STATE_SIZE))
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._prev = np.zeros((n, 2))
+        self._actions = np.zeros(n, dtype=np.int64)
+        self._resetting = np.zeros(n, dtype=np.bool_)
+        self._done = np.zeros(n, dtype=np.bool_)
+        self._obs = np.zeros((n, STATE_DIM))
+        self._reward = np.zeros(n)
+        self._outcome = np.zeros(n, dtype=np.int8)
+        self._started = False
+
+    @property
+    def preset(self) -> Preset:
+        return self.config.preset
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """Start every sub-environment: cases drawn from the distribution (``seed`` seeds
+        the generator every later draw comes from), or ``options={"case": [i0, ...]}``, one
+        standard test case per sub-environment (``cases``, ``test_seed`` as for the single
+        environment)."""
+        if isinstance(seed, list | tuple):
+            raise ValueError("seed must be an integer or None (one generator draws for all)")
+        if seed is not None:
+            self._np_random, self._np_random_seed = np_random(seed)
+        if options and "case" in options:
+            cases = np.asarray(options["case"])
+            if cases.shape != (self.num_envs,):
+                raise ValueError(
+                    f"options['case'] must give one case per sub-environment "
+                    f"({self.num_envs}), got shape {cases.shape}"
+                )
+            rest = {k: v for k, v in options.items() if k != "case"}
+            for j, i in enumerate(cases):
+                self._states[j] = named_case(self.preset, {"case": int(i), **rest})[0]
+        elif options:
+            raise ValueError(f"unknown reset options {sorted(options)}; use case, cases, test_seed")
+        else:
+            self._states[:] = draw_cases(self.preset, self.num_envs, self.np_random)
+        self._resetting[:] = True
+        self._kernel()
+        self._resetting[:] = False
+        self._done[:] = False
+        self._started = True
+        return self._observation(), self._info()
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions must be {self.num_envs} integers in 0..{N_ACTIONS - 1}, "
+                f"got {a.dtype} of shape {a.shape}"
+            )
+        if a.size and (a.min() < 0 or a.max() >= N_ACTIONS):
+            bad = a[(a < 0) | (a >= N_ACTIONS)][0]
+            raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {bad}")
+        self._actions[:] = a
+        done = self._done
+        k = int(np.count_nonzero(done))
+        if k:
+            self._states[done] = draw_cases(self.preset, k, self.np_random)
+        np.copyto(self._resetting, done)
+        self._kernel()
+        o = self._outcome
+        terminated = (o != RUNNING) & (o != TIMEOUT)
+        truncated = o == TIMEOUT
+        np.logical_or(terminated, truncated, out=self._done)
+        return self._observation(), self._reward.copy(), terminated, truncated, self._info()
+
+    def _kernel(self) -> None:
+        c = self.config
+        p = c.preset
+        x_lo, x_hi, y_max = c.working_area
+        step_intercepts(
+            self._states,
+            self._history,
+            self._steps,
+            self._prev,
+            self._actions,
+            self._resetting,
+            p.v_max,
+            ACTION_CYCLES,
+            p.command_delay_cycles,
+            p.observation_delay_cycles,
+            p.max_steps,
+            int(c.exits_fail),
+            x_lo,
+            x_hi,
+            y_max,
+            self._obs,
+            self._reward,
+            self._outcome,
+        )
+
+    def _observation(self) -> np.ndarray:
+        obs = self._obs.copy()
+        if self.config.noisy:
+            add_noise(obs, self.config.noise, self.np_random)
+            lo, hi = self.config.observation_bounds()
+            np.clip(obs, lo, hi, out=obs)
+        return obs
+
+    def _info(self) -> dict:
+        return {"outcome": self._outcome.copy(), "time": self._steps * PHYSICS_DT}
+
+
+__all__ = ["InterceptVectorEnv"]
