@@ -68,6 +68,8 @@ class ExternalIntercept(Behaviour):
         )
         self.gated = bool(gated)
         self._batch = bool(getattr(self.fn, "batch", False))
+        self._u: tuple[float, float] | None = None
+        """The direction the ball was last seen rolling in (the frame of a ball at rest)."""
         self._k = 0
         self._acc = (0.0, 0.0)
         self.action = -1
@@ -78,27 +80,36 @@ class ExternalIntercept(Behaviour):
         p["policy"] = self.policy
         return p
 
-    def observation(self, world: WorldState) -> np.ndarray:
-        """The 5-D observation of ``world`` (a usable ball that rolls)."""
-        r, b = world.robot, world.ball
+    def _direction(self, world: WorldState) -> tuple[float, float] | None:
+        """The ball's direction of motion, kept from every world read: a ball that comes to
+        rest keeps the frame it last rolled in (as the environment's state does)."""
+        b = world.ball
         s = math.hypot(b.vx, b.vy)
+        if s > 0.0 and math.isfinite(s):
+            self._u = (b.vx / s, b.vy / s)
+        return self._u
+
+    def observation(self, world: WorldState, u: tuple[float, float]) -> np.ndarray:
+        """The 5-D observation of ``world`` in the frame of a ball rolling along ``u``."""
+        r, b = world.robot, world.ball
         x = np.empty(STATE_DIM)
-        mdp_state(b.x - r.x, b.y - r.y, r.vx, r.vy, b.vx / s, b.vy / s, s, x)
+        mdp_state(b.x - r.x, b.y - r.y, r.vx, r.vy, u[0], u[1], math.hypot(b.vx, b.vy), x)
         return x
 
     def _check(self, world: WorldState, strict: bool) -> bool:
         why = usable(world)
         if why is None:
+            u = self._direction(world)
             s = math.hypot(world.ball.vx, world.ball.vy)
             lim = self.min_speed if strict else self.release_speed
-            if s <= 0.0:
-                why = "ball does not roll (no frame for the observation)"
+            if u is None:
+                why = "ball never seen rolling (no frame for the observation)"
             elif not self.gated:
                 return True
             elif s < lim:
                 why = f"ball rolls at {s:.2f} m/s (< {lim:g})"
             elif strict:
-                x = self.observation(world)
+                x = self.observation(world, u)
                 angle = math.degrees(math.atan2(abs(x[1]), -x[0]))
                 if x[0] >= 0.0:
                     why = "ball is not rolling towards the robot"
@@ -123,14 +134,16 @@ class ExternalIntercept(Behaviour):
         self._k = 0
 
     def command(self, world: WorldState) -> DriveCommand:
-        if usable(world) is not None or math.hypot(world.ball.vx, world.ball.vy) <= 0.0:
+        if usable(world) is not None:
+            return DriveCommand.stop()
+        u = self._direction(world)
+        if u is None:
             return DriveCommand.stop()
         b = world.ball
         if self._k == 0:
-            x = self.observation(world)
+            x = self.observation(world, u)
             out = self.fn(x[None, :]) if self._batch else self.fn(x)
             self.action = int(check_actions(self.policy, out, 1)[0])
-            s = math.hypot(b.vx, b.vy)
-            self._acc = action_acceleration(self.action, b.vx / s, b.vy / s)
+            self._acc = action_acceleration(self.action, u[0], u[1])
         self._k = (self._k + 1) % self.hold_cycles
         return DriveCommand(self._acc[0], self._acc[1], face=(b.x, b.y))

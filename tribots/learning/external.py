@@ -74,7 +74,7 @@ def check_actions(spec: str, result: object, n: int) -> np.ndarray:
     bad = (a < 0) | (a >= N_ACTIONS) | (a != np.floor(a))
     if bad.any():
         raise ExternalPolicyError(
-            f"policy {spec} returned {a[bad][0]!r}; an action is an index 0..{N_ACTIONS - 1}"
+            f"policy {spec} returned {a[bad][0].item()!r}; an action is an index 0..{N_ACTIONS - 1}"
         )
     return a.astype(np.int64)
 
