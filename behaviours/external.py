@@ -1,6 +1,6 @@
 """A policy trained outside as a behaviour: ``external_intercept`` plays a ``module:callable``
 (from the 5-D observation of ``tribots/Intercept-v0`` to an action index 0..7, see
-:mod:`tribots.learning.external`) on the world it is given, each action held ``hold_cycles``
+:mod:`tribots.core.callables`) on the world it is given, each action held ``hold_cycles``
 control cycles (6 = 0.24 s, as the environment holds it).
 
 The observation is :func:`tribots.core.mdp.mdp_state` of the world, the function the
@@ -16,10 +16,10 @@ import numpy as np
 
 from behaviours.base import Behaviour, usable
 from behaviours.params import between, count, require
+from tribots.core.callables import check_actions, is_callable_spec, load_callable
 from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import STATE_DIM, action_acceleration, mdp_state
 from tribots.core.types import DriveCommand, WorldState
-from tribots.learning.external import check_actions, is_callable_spec, load_callable
 
 __all__ = ["ExternalIntercept"]
 

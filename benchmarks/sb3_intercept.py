@@ -65,8 +65,86 @@ policy = SB3Policy()
 """``sb3_intercept:policy``: the model named by ``TRIBOTS_SB3_MODEL``."""
 
 
-def make_env(preset: str, n_envs: int, seed: int):
-    """SB3's DummyVecEnv of single ``tribots/Intercept-v0`` environments."""
+def numba_vec_env(preset: str, n_envs: int, seed: int):
+    """The numba vector environment as an SB3 ``VecEnv`` (its SAME_STEP autoreset is SB3's:
+    ``terminal_observation``, ``TimeLimit.truncated`` and Monitor's ``episode`` in the infos)."""
+    from gymnasium.vector import AutoresetMode
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from tribots.envs.vector import InterceptVectorEnv
+
+    class NumbaVecEnv(VecEnv):
+        def __init__(self) -> None:
+            self.venv = InterceptVectorEnv(n_envs, preset, autoreset_mode=AutoresetMode.SAME_STEP)
+            self.render_mode = None
+            super().__init__(
+                n_envs, self.venv.single_observation_space, self.venv.single_action_space
+            )
+            self._ret = np.zeros(n_envs)
+            self._len = np.zeros(n_envs, dtype=np.int64)
+            self._t0 = time.perf_counter()
+            self._actions = np.zeros(n_envs, dtype=np.int64)
+            self._first = True
+
+        def reset(self):
+            s = self._seeds[0]
+            obs, _ = self.venv.reset(seed=seed if self._first and s is None else s)
+            self._first = False
+            self._seeds = [None] * n_envs
+            self._ret[:] = 0.0
+            self._len[:] = 0
+            return obs
+
+        def step_async(self, actions) -> None:
+            self._actions = np.asarray(actions, dtype=np.int64).reshape(n_envs)
+
+        def step_wait(self):
+            obs, r, te, tr, info = self.venv.step(self._actions)
+            self._ret += r
+            self._len += 1
+            done = te | tr
+            infos: list[dict] = [{} for _ in range(n_envs)]
+            now = time.perf_counter() - self._t0
+            for i in np.flatnonzero(done):
+                infos[i] = {
+                    "terminal_observation": info["final_obs"][i],
+                    "TimeLimit.truncated": bool(tr[i] and not te[i]),
+                    "episode": {"r": float(self._ret[i]), "l": int(self._len[i]), "t": now},
+                }
+            self._ret[done] = 0.0
+            self._len[done] = 0
+            return obs, r.astype(np.float32), done, infos
+
+        def close(self) -> None:
+            pass
+
+        def get_attr(self, attr_name, indices=None):
+            if attr_name == "render_mode":
+                return [None] * n_envs
+            return [getattr(self.venv, attr_name)] * len(self._indices(indices))
+
+        def set_attr(self, attr_name, value, indices=None) -> None:
+            setattr(self.venv, attr_name, value)
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            raise NotImplementedError("the numba vector env has no per-environment methods")
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * len(self._indices(indices))
+
+        def _indices(self, indices):
+            if indices is None:
+                return range(n_envs)
+            return [indices] if isinstance(indices, int) else list(indices)
+
+    return NumbaVecEnv()
+
+
+def make_env(preset: str, n_envs: int, seed: int, vec: str = "dummy"):
+    """The environments SB3 trains on: the numba vector environment through a thin ``VecEnv``
+    adapter (``numba``), or SB3's DummyVecEnv of single ``tribots/Intercept-v0`` (``dummy``)."""
+    if vec == "numba":
+        return numba_vec_env(preset, n_envs, seed)
     import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -126,6 +204,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--transitions", type=int, default=25_000_000)
     ap.add_argument("--wall-seconds", type=float, default=3600.0)
     ap.add_argument("--n-envs", type=int, default=8)
+    ap.add_argument(
+        "--vec",
+        choices=("dummy", "numba"),
+        default="dummy",
+        help="numba: the vector env through an adapter; dummy: SB3's DummyVecEnv of single envs",
+    )
     ap.add_argument("--cases", type=int, default=50_000, help="test cases to score on")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("sb3-run"))
@@ -141,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     def log(line: str) -> None:
         print(f"[{args.algo}] {line}", flush=True)
 
-    env = make_env(args.preset, args.n_envs, args.seed)
+    env = make_env(args.preset, args.n_envs, args.seed, args.vec)
     model = make_model(args.algo, env, args.seed, args.transitions)
     log(f"training on {args.preset}: {args.transitions:,} transitions or {args.wall_seconds:g} s")
     t0 = time.perf_counter()
@@ -171,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         "train_seconds": train_seconds,
         "wall_seconds_budget": args.wall_seconds,
         "n_envs": args.n_envs,
+        "vec": args.vec,
         "seed": args.seed,
         "score": s.to_dict(),
         "model": str(model_path),

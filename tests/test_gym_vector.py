@@ -111,3 +111,30 @@ def test_bench_gym_reports_its_figures_beside_the_floor():
         r["vector_steps_per_s"] / (r["floor_physics_steps_per_s"] / 24)
     )
     assert r["target_met"] == (r["vector_steps_per_s"] >= 500_000)
+
+
+def test_same_step_autoreset():
+    """SAME_STEP: the step that ends returns the new episode's first observation (the case a
+    NEXT_STEP env resets to on the next step), the last observation in final_obs."""
+    nxt = InterceptVectorEnv(32, "lattice")
+    same = InterceptVectorEnv(32, "lattice", autoreset_mode=AutoresetMode.SAME_STEP)
+    assert same.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    nxt.reset(seed=9)
+    same.reset(seed=9)
+    acts = np.full(32, 4)
+    ended = 0
+    for _ in range(14):
+        o1, r1, te1, tr1, i1 = nxt.step(acts)
+        o2, r2, te2, tr2, i2 = same.step(acts)
+        done = te1 | tr1
+        assert np.array_equal(done, i2["_final_obs"]) and np.array_equal(te1, te2)
+        assert np.array_equal(r1, r2) and np.array_equal(i2["final_obs"], o1)
+        assert np.array_equal(o2[~done], o1[~done])
+        if done.any():
+            ended += int(done.sum())
+            o1n, r1n, _, _, _ = nxt.step(acts)  # NEXT_STEP's reset step: the same new cases
+            assert np.array_equal(o1n[done], o2[done]) and (r1n[done] == 0).all()
+            break
+    assert ended > 0
+    with pytest.raises(ValueError, match="autoreset_mode must be NEXT_STEP or SAME_STEP"):
+        InterceptVectorEnv(2, autoreset_mode="Disabled")

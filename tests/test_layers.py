@@ -18,13 +18,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 MIDDLE = ("worldmodel", "behaviours", "drivers", "sim")
-UPPER = ("tribots.learning", "tribots.runtime", "tribots.evaluation", "tribots.benchmarks")
+UPPER = (
+    "tribots.learning",
+    "tribots.envs",
+    "tribots.runtime",
+    "tribots.evaluation",
+    "tribots.benchmarks",
+)
 PACKAGES = ("tribots.core", *MIDDLE, *UPPER, "tribots.cli")
 
 ALLOWED: dict[str, set[str]] = {
     "tribots.core": {"tribots.core"},
     **{m: {m, "tribots.core"} for m in MIDDLE},
     "tribots.learning": {"tribots.learning", "tribots.core", *MIDDLE},
+    "tribots.envs": {"tribots.envs", "tribots.core", *MIDDLE, "tribots.learning"},
     "tribots.runtime": {"tribots.runtime", "tribots.core", "worldmodel", "behaviours", "drivers"},
     "tribots.evaluation": {
         "tribots.evaluation",

@@ -5,7 +5,8 @@ import math
 
 import numpy as np
 
-from tribots.evaluation.plots import OUTCOME_MARK
+OUTCOME_MARK = {"intercept": "*", "contact": "x", "timeout": "s", "exit": "s"}
+"""The outcome markers of ``tribots.evaluation.plots`` (exit: the ball left the area)."""
 
 
 def draw_episode(track: np.ndarray, outcome: str, time: float, title: str) -> np.ndarray:

@@ -5,8 +5,11 @@ Each sub-environment is :class:`tribots.envs.intercept.InterceptEnv` (same obser
 actions, rewards, ends). Autoreset is Gymnasium 1.x's default, ``NEXT_STEP``: the step after a
 sub-environment's episode ends ignores its action and returns the first observation of a new
 episode, drawn from the test-case distribution, with reward 0 and neither terminated nor
-truncated. ``info`` holds ``outcome`` (codes: 0 running, 1 intercept, 2 contact, 3 timeout,
-4 exit; names in ``InterceptEnv``'s ``OUTCOMES``) and ``time`` (s) per sub-environment.
+truncated. With ``autoreset_mode=AutoresetMode.SAME_STEP`` (what Stable-Baselines3 expects)
+the step that ends an episode returns the new episode's first observation, the last one in
+``info["final_obs"]`` (rows where ``info["_final_obs"]``). ``info`` holds ``outcome``
+(codes: 0 running, 1 intercept, 2 contact, 3 timeout, 4 exit; names in ``InterceptEnv``'s
+``OUTCOMES``) and ``time`` (s) per sub-environment, of the episode the step played.
 """
 
 from typing import Any
@@ -21,7 +24,20 @@ from sim.cases import draw_cases
 from sim.presets import Preset
 from tribots.core.constants import ACTION_CYCLES, PHYSICS_DT
 from tribots.core.mdp import N_ACTIONS, STATE_DIM
-from tribots.core.state import RUNNING, STATE_SIZE, TIMEOUT
+from tribots.core.state import (
+    BSPEED,
+    BUX,
+    BUY,
+    BX,
+    BY,
+    RUNNING,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    STATE_SIZE,
+    TIMEOUT,
+)
 from tribots.envs.config import env_config, named_case
 from tribots.envs.kernel import step_intercepts
 from tribots.envs.noise import add_noise
@@ -41,7 +57,18 @@ class InterceptVectorEnv(VectorEnv):
         observation_delay_cycles: int | None = None,
         exits_fail: bool = True,
         render_mode: str | None = None,
+        autoreset_mode: "AutoresetMode | str" = AutoresetMode.NEXT_STEP,
     ) -> None:
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(
+                f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
+            ) from None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {mode}")
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if num_envs < 1:
@@ -130,7 +157,30 @@ class InterceptVectorEnv(VectorEnv):
         terminated = (o != RUNNING) & (o != TIMEOUT)
         truncated = o == TIMEOUT
         np.logical_or(terminated, truncated, out=self._done)
-        return self._observation(), self._reward.copy(), terminated, truncated, self._info()
+        info = self._info()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            return self._same_step(terminated, truncated, info)
+        return self._observation(), self._reward.copy(), terminated, truncated, info
+
+    def _same_step(
+        self, terminated: np.ndarray, truncated: np.ndarray, info: dict
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """SAME_STEP: the ended sub-environments start anew now (their counters cleared, the
+        first observation the MDP state of the new case, as the kernel's reset gives it)."""
+        done = self._done.copy()
+        final = self._observation()
+        k = int(np.count_nonzero(done))
+        if k:
+            new = draw_cases(self.preset, k, self.np_random)
+            self._states[done] = new
+            self._steps[done] = 0
+            self._prev[done] = 0.0
+            self._obs[done] = mdp_states(new)
+        self._done[:] = False
+        info["final_obs"] = final
+        info["_final_obs"] = done
+        obs = self._observation() if k else final
+        return obs, self._reward.copy(), terminated, truncated, info
 
     def _kernel(self) -> None:
         c = self.config
@@ -169,4 +219,22 @@ class InterceptVectorEnv(VectorEnv):
         return {"outcome": self._outcome.copy(), "time": self._steps * PHYSICS_DT}
 
 
-__all__ = ["InterceptVectorEnv"]
+def mdp_states(rows: np.ndarray) -> np.ndarray:
+    """The MDP states of state rows (n, 11) -> (n, 5), :func:`tribots.core.mdp.mdp_state`'s
+    arithmetic in numpy."""
+    dx, dy = rows[:, BX] - rows[:, RX], rows[:, BY] - rows[:, RY]
+    ux, uy = rows[:, BUX], rows[:, BUY]
+    vx, vy = rows[:, RVX], rows[:, RVY]
+    return np.stack(
+        [
+            dx * ux + dy * uy,
+            -dx * uy + dy * ux,
+            vx * ux + vy * uy,
+            -vx * uy + vy * ux,
+            rows[:, BSPEED],
+        ],
+        axis=1,
+    )
+
+
+__all__ = ["InterceptVectorEnv", "mdp_states"]

@@ -1,82 +1,31 @@
-"""Policies trained outside (Stable-Baselines3, a user's own code) as batch policies: a
-callable from the 5-D observation of ``tribots/Intercept-v0`` to an action index 0..7, named
-``module:callable`` and imported by dotted path.
-
-The scorer shows it what the environment would: the MDP state of what the controller sees,
-every 0.24 s, holding the action in between. A callable with a true ``batch`` attribute is
-called once per decision with all observations, an ``(n, 5)`` array, and returns ``n``
-actions (a network scores 50,000 cases in a few calls instead of 650,000).
+"""Policies trained outside as batch policies: a ``module:callable`` from the observation of
+``tribots/Intercept-v0`` to an action (:mod:`tribots.core.callables`), played by the batch
+scorer as the environment would play it: the MDP state of what the controller sees, every
+0.24 s, the action held in between. A ``batch`` callable gets all observations of a decision
+at once (a network scores 50,000 cases in 13 calls instead of 650,000).
 """
 
-import importlib
-import os
-import re
-import sys
 from collections.abc import Callable
 
 import numpy as np
 
+from tribots.core.callables import (
+    ExternalPolicyError,
+    check_actions,
+    is_callable_spec,
+    load_callable,
+)
 from tribots.core.constants import ACTION_CYCLES
-from tribots.core.mdp import N_ACTIONS, STATE_DIM, action_acceleration, row_mdp_state
+from tribots.core.mdp import STATE_DIM, action_acceleration, row_mdp_state
 from tribots.core.state import BUX, BUY
 
-CALLABLE_SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
-"""``package.module:name`` or ``package.module:object.attribute``."""
-
-
-class ExternalPolicyError(ValueError):
-    """A ``module:callable`` that cannot be imported, or that returned something not an action."""
-
-
-def is_callable_spec(spec: str) -> bool:
-    """Whether ``spec`` has the form ``module:callable``."""
-    return bool(CALLABLE_SPEC.match(spec))
-
-
-def load_callable(spec: str) -> Callable:
-    """Import the callable ``module:callable`` names (the working directory is searched too,
-    as ``python -m`` does)."""
-    if not is_callable_spec(spec):
-        raise ExternalPolicyError(f"{spec!r} is not of the form module:callable")
-    module_name, attr = spec.split(":", 1)
-    if os.getcwd() not in sys.path and "" not in sys.path:
-        sys.path.append(os.getcwd())
-    try:
-        obj = importlib.import_module(module_name)
-    except ModuleNotFoundError as e:
-        raise ExternalPolicyError(f"policy {spec}: no module named {e.name!r}") from None
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise ExternalPolicyError(
-                f"policy {spec}: {module_name} has no attribute {attr!r}"
-            ) from None
-    if not callable(obj):
-        raise ExternalPolicyError(f"policy {spec}: {attr} is not callable")
-    return obj
-
-
-def check_actions(spec: str, result: object, n: int) -> np.ndarray:
-    """``result`` as ``n`` action indices, or an error naming the first bad one."""
-    a = np.asarray(result)
-    if a.shape == () and n == 1:
-        a = a.reshape(1)
-    if a.shape != (n,):
-        raise ExternalPolicyError(
-            f"policy {spec} returned shape {a.shape} for {n} observations; "
-            f"expected {n} action indices 0..{N_ACTIONS - 1}"
-        )
-    if a.dtype.kind == "b" or a.dtype.kind not in "iuf":
-        raise ExternalPolicyError(
-            f"policy {spec} returned {a.flat[0]!r}; an action is an index 0..{N_ACTIONS - 1}"
-        )
-    bad = (a < 0) | (a >= N_ACTIONS) | (a != np.floor(a))
-    if bad.any():
-        raise ExternalPolicyError(
-            f"policy {spec} returned {a[bad][0].item()!r}; an action is an index 0..{N_ACTIONS - 1}"
-        )
-    return a.astype(np.int64)
+__all__ = [
+    "CallablePolicy",
+    "ExternalPolicyError",
+    "check_actions",
+    "is_callable_spec",
+    "load_callable",
+]
 
 
 class CallablePolicy:
