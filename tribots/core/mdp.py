@@ -110,3 +110,36 @@ def greedy_action(q: np.ndarray) -> int:
         if q[a] > q[best]:
             best = a
     return best
+
+
+def mdp_states(rows: np.ndarray) -> np.ndarray:
+    """The MDP states of simulator state rows ``(n, 11)`` -> ``(n, 5)``: :func:`mdp_state`'s
+    arithmetic in numpy, the same numbers, for batches seen from Python (a kernel call per
+    row would cost more than the arithmetic)."""
+    from tribots.core.state import BSPEED, BUX, BUY, BX, BY, RVX, RVY, RX, RY
+
+    dx, dy = rows[:, BX] - rows[:, RX], rows[:, BY] - rows[:, RY]
+    ux, uy = rows[:, BUX], rows[:, BUY]
+    vx, vy = rows[:, RVX], rows[:, RVY]
+    out = np.empty((rows.shape[0], STATE_DIM))
+    out[:, 0] = dx * ux + dy * uy
+    out[:, 1] = -dx * uy + dy * ux
+    out[:, 2] = vx * ux + vy * uy
+    out[:, 3] = -vx * uy + vy * ux
+    out[:, 4] = rows[:, BSPEED]
+    return out
+
+
+_COS = np.array([math.cos(k * (math.pi / 4.0)) for k in range(N_ACTIONS)])
+_SIN = np.array([math.sin(k * (math.pi / 4.0)) for k in range(N_ACTIONS)])
+
+
+def action_accelerations(actions: np.ndarray, ux: np.ndarray, uy: np.ndarray) -> np.ndarray:
+    """World-frame accelerations ``(n, 2)`` of actions ``(n,)`` for balls rolling along
+    ``(ux, uy)``: :func:`action_acceleration`'s arithmetic in numpy."""
+    c = _COS[actions]
+    s = _SIN[actions]
+    out = np.empty((len(actions), 2))
+    out[:, 0] = A_MAX * (c * ux - s * uy)
+    out[:, 1] = A_MAX * (c * uy + s * ux)
+    return out

@@ -23,21 +23,8 @@ from gymnasium.vector.utils import batch_space
 from sim.cases import draw_cases
 from sim.presets import Preset
 from tribots.core.constants import ACTION_CYCLES, PHYSICS_DT
-from tribots.core.mdp import N_ACTIONS, STATE_DIM
-from tribots.core.state import (
-    BSPEED,
-    BUX,
-    BUY,
-    BX,
-    BY,
-    RUNNING,
-    RVX,
-    RVY,
-    RX,
-    RY,
-    STATE_SIZE,
-    TIMEOUT,
-)
+from tribots.core.mdp import N_ACTIONS, STATE_DIM, mdp_states
+from tribots.core.state import RUNNING, STATE_SIZE, TIMEOUT
 from tribots.envs.config import env_config, named_case
 from tribots.envs.kernel import step_intercepts
 from tribots.envs.noise import add_noise
@@ -219,22 +206,4 @@ class InterceptVectorEnv(VectorEnv):
         return {"outcome": self._outcome.copy(), "time": self._steps * PHYSICS_DT}
 
 
-def mdp_states(rows: np.ndarray) -> np.ndarray:
-    """The MDP states of state rows (n, 11) -> (n, 5), :func:`tribots.core.mdp.mdp_state`'s
-    arithmetic in numpy."""
-    dx, dy = rows[:, BX] - rows[:, RX], rows[:, BY] - rows[:, RY]
-    ux, uy = rows[:, BUX], rows[:, BUY]
-    vx, vy = rows[:, RVX], rows[:, RVY]
-    return np.stack(
-        [
-            dx * ux + dy * uy,
-            -dx * uy + dy * ux,
-            vx * ux + vy * uy,
-            -vx * uy + vy * ux,
-            rows[:, BSPEED],
-        ],
-        axis=1,
-    )
-
-
-__all__ = ["InterceptVectorEnv", "mdp_states"]
+__all__ = ["InterceptVectorEnv"]

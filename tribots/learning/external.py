@@ -16,7 +16,7 @@ from tribots.core.callables import (
     load_callable,
 )
 from tribots.core.constants import ACTION_CYCLES
-from tribots.core.mdp import STATE_DIM, action_acceleration, row_mdp_state
+from tribots.core.mdp import action_accelerations, mdp_states
 from tribots.core.state import BUX, BUY
 
 __all__ = [
@@ -36,7 +36,6 @@ class CallablePolicy:
         self.name = name
         self.batch = bool(getattr(fn, "batch", False))
         self._out = np.zeros((0, 2))
-        self._x = np.zeros(STATE_DIM)
 
     @classmethod
     def load(cls, spec: str) -> "CallablePolicy":
@@ -58,12 +57,10 @@ class CallablePolicy:
         if cycle % ACTION_CYCLES:
             return self._out
         rows = np.flatnonzero(active)
-        x = np.empty((rows.size, STATE_DIM))
-        for j, i in enumerate(rows):
-            row_mdp_state(obs[i], self._x)
-            x[j] = self._x
-        acts = self.actions(x)
+        if rows.size == 0:
+            return self._out
+        seen = obs[rows]
+        acts = self.actions(mdp_states(seen))
         self._out[:] = 0.0
-        for j, i in enumerate(rows):
-            self._out[i] = action_acceleration(int(acts[j]), obs[i, BUX], obs[i, BUY])
+        self._out[rows] = action_accelerations(acts, seen[:, BUX], seen[:, BUY])
         return self._out
