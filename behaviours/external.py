@@ -25,7 +25,7 @@ __all__ = ["ExternalIntercept"]
 
 
 class ExternalIntercept(Behaviour):
-    """Intercept with a policy trained outside (module docstring).
+    """Intercept with a ``module:callable`` trained outside (observation -> action 0..7).
 
     Args:
         policy: ``module:callable``, imported by dotted path
