@@ -1,4 +1,5 @@
-"""Ball filter: a linear Kalman filter (filterpy) over position and velocity in the world frame.
+"""Ball filter: a linear Kalman filter (filterpy's, :mod:`worldmodel.kalman_filter`) over
+position and velocity in the world frame.
 
 The state is ``x = [px, py, vx, vy]``. Between frames the ball rolls as the reference model
 says: it slows at a constant rate along its direction of motion and stops; it never rolls
@@ -26,9 +27,9 @@ itself its own deep copy; it ranks below plain arrays, so filterpy's results sta
 import math
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from worldmodel.config import WorldModelConfig
+from worldmodel.kalman_filter import KalmanFilter
 
 NONE, TENTATIVE, CONFIRMED = "none", "tentative", "confirmed"
 """Track status: no track, a track not yet reported, a reported track."""
