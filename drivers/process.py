@@ -15,7 +15,9 @@ from typing import Any
 
 class Peer:
     """A child process that serves an endpoint; its stderr is kept (the last 200 lines), and
-    each line also goes to ``on_line`` if given (a soak reads every watchdog stop)."""
+    each line also goes to ``on_line`` if given (a soak reads every watchdog stop). With
+    ``wait=False`` the constructor returns at once and :meth:`wait_ready` waits for the
+    endpoint later (``tribots run`` loads its kernels meanwhile)."""
 
     def __init__(
         self,
@@ -23,6 +25,7 @@ class Peer:
         ready_timeout: float = 60.0,
         popen_kwargs: Mapping[str, Any] | None = None,
         on_line: Callable[[str], None] | None = None,
+        wait: bool = True,
     ) -> None:
         self.argv = list(argv)
         self.lines: deque[str] = deque(maxlen=200)
@@ -40,7 +43,10 @@ class Peer:
             self._ready: queue.Queue[str | None] = queue.Queue()
             self._reader = threading.Thread(target=self._read, daemon=True)
             self._reader.start()
-            self.endpoint = self._wait_ready(ready_timeout)
+            self.endpoint: str | None = None
+            self.ready_timeout = ready_timeout
+            if wait:
+                self.endpoint = self._wait_ready(ready_timeout)
         except BaseException:  # Ctrl-C while waiting: the peer must not outlive us
             self.stop()
             raise
@@ -55,6 +61,16 @@ class Peer:
             if line.startswith("serving on "):
                 self._ready.put(line[len("serving on ") :].strip())
         self._ready.put(None)  # the process closed its stderr: it ended
+
+    def wait_ready(self) -> str:
+        """The endpoint it serves, once it says so (within ``ready_timeout`` from now)."""
+        if self.endpoint is None:
+            try:
+                self.endpoint = self._wait_ready(self.ready_timeout)
+            except BaseException:
+                self.stop()
+                raise
+        return self.endpoint
 
     def _wait_ready(self, timeout: float) -> str:
         try:

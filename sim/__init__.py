@@ -1,12 +1,27 @@
 """The simulator of the reference model (``SPEC-intercept.md``): physics, presets, test cases,
-batch and single-episode runners, baselines and scoring."""
+batch and single-episode runners, baselines and scoring.
 
-from sim import baselines as _baselines  # noqa: F401  (registers the baseline policies)
-from sim.batch import BatchSim, Episode
-from sim.cases import DEFAULT_TEST_SEED, make_cases
-from sim.policies import Policy, make_policy, policy_names, register_policy
-from sim.presets import PRESETS, Preset, get_preset
-from sim.scoring import Score, score_policy
+The names below are loaded on first use (PEP 562), so that what needs only a preset's numbers
+(``tribots --help`` lists them) does not load numba and numpy with the runners.
+"""
+
+import importlib
+
+_WHERE = {
+    "BatchSim": "sim.batch",
+    "Episode": "sim.batch",
+    "DEFAULT_TEST_SEED": "sim.presets",
+    "make_cases": "sim.cases",
+    "Policy": "sim.policies",
+    "make_policy": "sim.policies",
+    "policy_names": "sim.policies",
+    "register_policy": "sim.policies",
+    "PRESETS": "sim.presets",
+    "Preset": "sim.presets",
+    "get_preset": "sim.presets",
+    "Score": "sim.scoring",
+    "score_policy": "sim.scoring",
+}
 
 __all__ = [
     "BatchSim",
@@ -23,3 +38,12 @@ __all__ = [
     "register_policy",
     "score_policy",
 ]
+
+
+def __getattr__(name: str) -> object:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

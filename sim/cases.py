@@ -8,11 +8,8 @@ import math
 
 import numpy as np
 
-from sim.presets import Preset
+from sim.presets import DEFAULT_TEST_SEED, Preset
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, RVX, RVY, STATE_SIZE
-
-DEFAULT_TEST_SEED = 2006
-"""Seed of the standard test set (the year the paper's team became world champion)."""
 
 
 def make_cases(preset: Preset, n: int, seed: int = DEFAULT_TEST_SEED) -> np.ndarray:

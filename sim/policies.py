@@ -37,14 +37,21 @@ def register_policy(name: str, factory: Callable[[], Policy]) -> None:
     _REGISTRY[name] = factory
 
 
+def _with_baselines() -> dict[str, Callable[[], Policy]]:
+    """The registry, with the baseline policies in it (their module registers them)."""
+    import sim.baselines  # noqa: F401
+
+    return _REGISTRY
+
+
 def policy_names() -> list[str]:
-    return sorted(_REGISTRY)
+    return sorted(_with_baselines())
 
 
 def make_policy(name: str) -> Policy:
     """Build the policy called ``name``, with an error that lists the known names."""
     try:
-        factory = _REGISTRY[name]
+        factory = _with_baselines()[name]
     except KeyError:
         raise ValueError(
             f"unknown policy {name!r}; known policies: {', '.join(policy_names())}"

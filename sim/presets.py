@@ -7,6 +7,9 @@ With a preset's defaults the simulator computes exactly the reference model of
 import math
 from dataclasses import dataclass
 
+DEFAULT_TEST_SEED = 2006
+"""Seed of the standard test set (the year the paper's team became world champion)."""
+
 
 @dataclass(frozen=True)
 class Preset:

@@ -39,6 +39,9 @@ COMMANDS = (
 )
 """The subcommands, in the order ``tribots --help`` lists them (a module of this package each)."""
 
+NO_KERNELS = frozenset({"keys", "conformance"})
+"""Subcommands that load no numba kernels: not watched for compilation (which loads numba)."""
+
 
 class _ParseError(Exception):
     """A command line argparse cannot parse; reported like a :class:`UsageError`."""
@@ -51,6 +54,14 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise _ParseError(f"{self.prog}: error: {message}")
+
+    def format_help(self) -> str:
+        # help text that needs heavy imports is filled in when help is shown, not at
+        # registration (``tribots --help`` and every command parse all registrations)
+        fill = getattr(self, "fill_help", None)
+        if fill is not None:
+            fill(self)
+        return super().format_help()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(e, file=sys.stderr)
         return 2
     try:
-        return args.fn(args)
+        return _run(args)
     except UsageError as e:
         print(f"tribots {args.command}: error: {e}", file=sys.stderr)
         return 2
@@ -86,6 +97,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the reader went away (e.g. piped into head); nothing left to say
         sys.stderr.close()
         return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, with a line when it compiles kernels (a first run on an empty cache)."""
+    if args.command in NO_KERNELS or getattr(args, "quiet", False):
+        return args.fn(args)
+    from tribots.core.compile_watch import compile_note
+
+    with compile_note():
+        return args.fn(args)
 
 
 if __name__ == "__main__":

@@ -7,8 +7,6 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from tribots.core.report import finite
 
 
@@ -35,6 +33,9 @@ def emit(args: argparse.Namespace, data: dict, text: str) -> None:
 
 
 def _json_default(o: object) -> object:
+    np = sys.modules.get("numpy")  # not imported: then there is no numpy object to convert
+    if np is None:
+        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):
@@ -94,7 +95,7 @@ def policy_arg(spec: str):
 
 
 def preset_names() -> str:
-    from sim import PRESETS
+    from sim.presets import PRESETS
 
     return ", ".join(PRESETS)
 

@@ -6,7 +6,6 @@ back to the robot side; ``--record LOG`` logs everything for ``tribots replay``.
 """
 
 import argparse
-import logging
 import sys
 
 from tribots.cli.common import UsageError, add_command, bounded, emit
@@ -34,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import logging
+
     from drivers.factories import load_factory
     from drivers.security import KeyFileError, load_client_keys
     from tribots.runtime.drive import drive

@@ -18,7 +18,7 @@ from tribots.core.report import pct, seconds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from sim.cases import DEFAULT_TEST_SEED
+    from sim.presets import DEFAULT_TEST_SEED
 
     p = add_command(sub, "eval", "score a policy on the seeded test set of a preset", run)
     p.add_argument("--policy", required=True, help="policy name (naive, catch) or policy file")

@@ -3,7 +3,7 @@
 import argparse
 
 from tribots.cli.common import UsageError
-from tribots.core.planner import MAX_LOOKAHEAD
+from tribots.core.constants import MAX_LOOKAHEAD
 
 
 def add_lookahead(p: argparse.ArgumentParser | argparse._ArgumentGroup, what: str) -> None:

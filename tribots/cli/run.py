@@ -7,7 +7,6 @@ import math
 import sys
 from pathlib import Path
 
-from drivers.protocol import CASE_COUNT_MAX
 from tribots.cli.common import (
     SEED_MAX,
     UsageError,
@@ -19,7 +18,7 @@ from tribots.cli.common import (
 )
 from tribots.cli.lookahead import add_lookahead, lookahead_arg
 from tribots.core.report import pct
-from tribots.runtime.loop import RECONNECT_S, SILENCE_LIMIT_S
+from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,12 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "protocol, 30 balls from a ramp (§4.3; preset delay, noisy sensors, the learned "
         "policy alone, compared with the same policy on the true state)",
     )
-    g.add_argument(
-        "--episodes",
-        type=bounded(int, 1, CASE_COUNT_MAX),
-        metavar="N",
-        help=f"episodes (default: 20; lab: 30; at most {CASE_COUNT_MAX:,}, the standard set)",
-    )
+    episodes = g.add_argument("--episodes", type=_episodes, metavar="N")
+
+    def fill_help(_p: argparse.ArgumentParser) -> None:
+        from drivers.protocol import CASE_COUNT_MAX
+
+        episodes.help = (
+            f"episodes (default: 20; lab: 30; at most {CASE_COUNT_MAX:,}, the standard set)"
+        )
+
+    p.fill_help = fill_help  # type: ignore[attr-defined]  (see tribots.cli._Parser.format_help)
     g.add_argument(
         "--preset", metavar="P", help=f"one of {preset_names()} (default: lattice; lab: delay)"
     )
@@ -128,6 +131,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="pictures go here (default: tribots-run)",
     )
     g.add_argument("--no-plots", action="store_true", help="write no pictures")
+
+
+def _episodes(text: str) -> int:
+    """``--episodes``: at most the test set a reset may name (the link's limit, loaded only
+    when a command line gives it: the protocol's modules load numpy)."""
+    from drivers.protocol import CASE_COUNT_MAX
+
+    return bounded(int, 1, CASE_COUNT_MAX)(text)
+
+
+_episodes.__name__ = "int"  # argparse names the type in its messages
 
 
 def run(args: argparse.Namespace) -> int:

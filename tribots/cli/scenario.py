@@ -26,7 +26,7 @@ ALONE = ("learned", "catch")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from sim.cases import DEFAULT_TEST_SEED
+    from sim.presets import DEFAULT_TEST_SEED
 
     p = add_command(
         sub,

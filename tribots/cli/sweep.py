@@ -7,16 +7,11 @@ import os
 from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit, progress_line
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def _epilog(p: argparse.ArgumentParser) -> None:
+    """The epilog, which names every parameter (the trainer's load numba): for --help only."""
     from tribots.learning.sweep import known_parameters
 
     known = ", ".join(sorted(known_parameters()))
-    p = add_command(
-        sub,
-        "sweep",
-        "train a grid of experiments x seeds x parameters and report figures over seeds",
-        run,
-    )
     p.epilog = (
         f"parameters for --set: {known}. Each run trains one map with one seed, scores its "
         "final greedy policy on the preset's standard test set (seed 2006) and is kept under "
@@ -24,6 +19,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run) and OUT/summary.json (per group: mean, sd, min, max and a 95% Student "
         "t-interval over the seeds)."
     )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "sweep",
+        "train a grid of experiments x seeds x parameters and report figures over seeds",
+        run,
+    )
+    p.fill_help = _epilog  # type: ignore[attr-defined]  (see tribots.cli._Parser.format_help)
     p.add_argument(
         "--experiments",
         default="lattice",

@@ -34,6 +34,10 @@ HEADING_GAIN = 8.0
 OMEGA_MAX = 3.0
 OMEGA_DOT_MAX = 12.0
 
+# Planning.
+MAX_LOOKAHEAD = 4
+"""Deepest search allowed: 8 ** 4 = 4096 leaves, ~110,000 physics steps (a few ms)."""
+
 # Intercept.
 INTERCEPT_MAX_REL_SPEED = 0.6
 """Largest ball-minus-robot speed of a front touch that counts as an intercept."""

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from tribots.core.approx import FunctionMap, features, q_values
-from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS, PHYSICS_DT
+from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS, MAX_LOOKAHEAD, PHYSICS_DT
 from tribots.core.contact import out_of_reach, touch_outcome
 from tribots.core.mdp import (
     FAIL_VALUE,
@@ -77,8 +77,6 @@ __all__ = [
 
 HOLD_STEPS = ACTION_CYCLES * CYCLE_STEPS
 """Physics steps an action is held (24 = 0.24 s), as in training."""
-MAX_LOOKAHEAD = 4
-"""Deepest search allowed: 8 ** 4 = 4096 leaves, ~110,000 physics steps (a few ms)."""
 INTERCEPT_VALUE = STEP_REWARD + INTERCEPT_REWARD
 """Value of an action that intercepts: training's target for it."""
 

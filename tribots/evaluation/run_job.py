@@ -106,7 +106,9 @@ def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerCo
 def warm_up(config: ControllerConfig, preset: Any, episodes: int = 4) -> float:
     """Run a throwaway controller of ``config`` over a few in-process episodes, so that every
     compiled kernel it uses is loaded (or, on a fresh clone, compiled) before the first real
-    cycle, not in it. Returns the seconds it took."""
+    cycle, not in it; the simulator started next finds them in the cache too. Returns the
+    seconds it took (mostly loading the kernels; what it compiled, if anything,
+    :class:`tribots.core.compile_watch.CompileWatch` tells)."""
     from behaviours.base import drive_acceleration
     from sim.batch import Episode
     from sim.cases import make_cases
@@ -205,19 +207,19 @@ def run_job(
     with StopSignals() as stop:
         try:
             starts, rows = make_starts(o.scenario, preset, o.episodes, o.seed)
-            # load (on a fresh clone: compile) every kernel before the link is open
-            t = warm_up(controller_config(o, None, preset), preset)
-            if t > 2.0:
-                say(f"controller: compiled its kernels in {t:.1f} s (cached from now on)")
-            stop.check()
-            if sim_backend:
+            if sim_backend:  # it starts (imports, loads its kernels) while we load ours
                 t = time.monotonic()
                 peer = start_simulator(
-                    preset.name, lockstep=o.lockstep, noisy=bool(o.noisy), seed=o.seed
+                    preset.name, lockstep=o.lockstep, noisy=bool(o.noisy), seed=o.seed, wait=False
                 )
                 if on_server is not None:
                     on_server(peer.proc)
-                endpoint = peer.endpoint
+            # load (on a fresh clone: compile, which tribots.cli says) every kernel before the
+            # link is open
+            warm_up(controller_config(o, None, preset), preset)
+            stop.check()
+            if peer is not None:
+                endpoint = peer.wait_ready()
                 say(
                     f"simulator: tribots sim serve (pid {peer.proc.pid}) on {endpoint}, "
                     f"preset {preset.name}, {'noisy' if o.noisy else 'clean'} sensors, "

@@ -45,6 +45,7 @@ from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 from tribots.runtime.cycle_stats import CycleStats
 from tribots.runtime.deadlines import Deadlines
+from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
 
 __all__ = ["ControlLoop", "LinkError"]
 
@@ -57,15 +58,6 @@ LOCK_TIMEOUT_S = 1.0
 
 LOCKSTEP_TIMEOUT_S = 0.5
 """Longest wait for the answer to a command in lockstep, per cycle."""
-
-SILENCE_LIMIT_S = 2.0
-"""A simulator that answers nothing for this long is lost (the driver rebuilds its socket
-then too): the loop says so, its episode is cut, and it is waited for ``reconnect_s`` more
-(a robot is waited for without end: the link reconnects by itself)."""
-
-RECONNECT_S = 30.0
-"""How long a lost simulator is waited for by default (a restarted ``tribots sim serve``
-takes 7-10 s to load its kernels and serve again)."""
 
 IDLE_MIN_S = 0.01
 """Idle work (collection, preparing the next episode, printing) only with this much time

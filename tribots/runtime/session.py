@@ -93,8 +93,10 @@ def start_simulator(
     noisy: bool = False,
     seed: int = 1,
     ready_timeout: float = 60.0,
+    wait: bool = True,
 ):
-    """``tribots sim serve`` on a free loopback port, as a child that never outlives us."""
+    """``tribots sim serve`` on a free loopback port, as a child that never outlives us
+    (``wait=False``: started, not yet waited for; see :meth:`drivers.process.Peer.wait_ready`)."""
     from drivers.process import Peer, sim_serve_argv
 
     extra = ["--seed", str(seed)] + (["--noisy"] if noisy else [])
@@ -104,7 +106,7 @@ def start_simulator(
     kw: dict[str, Any] = {"process_group": 0}
     if sys.platform.startswith("linux"):
         kw["preexec_fn"] = _die_with_parent
-    return Peer(argv, ready_timeout=ready_timeout, popen_kwargs=kw)
+    return Peer(argv, ready_timeout=ready_timeout, popen_kwargs=kw, wait=wait)
 
 
 def server_saw_bye(peer: Any) -> bool:

@@ -1,0 +1,88 @@
+"""Which numba kernels a block of code actually compiled, as opposed to loaded from the cache.
+
+numba announces a ``numba:compile`` event only on a cache miss (``Dispatcher.compile`` tries
+the on-disk cache first and returns before the event), so listening to it tells a first run
+that compiles from a warm run that only loads, without timing anything. The commands use it to
+say "compiling kernels (first run, cached from now on)" only when they do, and the tests and
+``tribots bench startup`` to check that a warm start compiles nothing.
+"""
+
+import contextlib
+import sys
+import time
+from collections.abc import Callable, Iterator
+
+from numba.core import event
+
+__all__ = ["CompileWatch", "compile_note"]
+
+FIRST_LINE = "compiling kernels (first run, cached from now on)…"
+
+
+class _Listener(event.Listener):
+    def __init__(self, watch: "CompileWatch") -> None:
+        self.watch = watch
+
+    def on_start(self, ev: event.Event) -> None:
+        self.watch._started(ev.data)
+
+    def on_end(self, ev: event.Event) -> None:
+        self.watch._ended()
+
+
+class CompileWatch:
+    """A context manager: the kernels compiled while it is open, in :attr:`compiled`
+    (``module.function(argument types)``, nested kernels included). ``on_first`` is called
+    once, at the first compilation, before it starts (for the progress line)."""
+
+    def __init__(self, on_first: Callable[[], None] | None = None) -> None:
+        self.on_first = on_first
+        self.compiled: list[str] = []
+        self.seconds = 0.0
+        """Wall time the block took."""
+        self.compile_seconds = 0.0
+        """Wall time spent compiling (outermost compilations; kernels nest)."""
+        self._listener = _Listener(self)
+        self._t0 = 0.0
+        self._depth = 0
+        self._t_compile = 0.0
+
+    def _started(self, data: dict) -> None:
+        if not self.compiled and self.on_first is not None:
+            self.on_first()
+        if self._depth == 0:
+            self._t_compile = time.monotonic()
+        self._depth += 1
+        f = data["dispatcher"].py_func
+        args = ", ".join(str(a) for a in data["args"])
+        self.compiled.append(f"{f.__module__}.{f.__qualname__}({args})")
+
+    def _ended(self) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            self.compile_seconds += time.monotonic() - self._t_compile
+
+    def __enter__(self) -> "CompileWatch":
+        self._t0 = time.monotonic()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        event.unregister("numba:compile", self._listener)
+        self.seconds = time.monotonic() - self._t0
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def compile_note(write: Callable[[str], None] = _stderr) -> Iterator[CompileWatch]:
+    """Around a command: a line when it starts compiling kernels (a first run on this cache),
+    one when it is done saying how many and how long; nothing when all came from the cache."""
+    watch = CompileWatch(on_first=lambda: write(FIRST_LINE))
+    with watch:
+        yield watch
+    if watch.compiled:
+        n = len(watch.compiled)
+        write(f"compiled {n} kernel{'s' * (n != 1)} in {watch.compile_seconds:.1f} s")
