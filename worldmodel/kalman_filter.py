@@ -11,7 +11,8 @@ So :func:`load` executes filterpy's ``kalman/kalman_filter.py`` and ``common/hel
 (numpy only) as they are, under private names, with ``filterpy.stats.logpdf`` bound to a
 stand-in that imports the real one when first called. filterpy's modules in ``sys.modules``
 are left as they were: a later ``import filterpy`` gets the whole package as usual. If
-filterpy is already imported, its class is used.
+filterpy is already imported, its class is used. The class says it is this module's, so that
+a pickled filter loads anywhere.
 """
 
 import importlib.util
@@ -65,7 +66,9 @@ def load() -> type:
     finally:
         for n in _NAMES:
             sys.modules.pop(n, None)
-    return module.KalmanFilter
+    kf = module.KalmanFilter
+    kf.__module__ = __name__  # pickle finds it here, in any process
+    return kf
 
 
 KalmanFilter = load()

@@ -16,6 +16,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "worldmodel": ("tribots.benchmarks.worldmodel", "bench_worldmodel"),
     "tree": ("tribots.benchmarks.tree", "bench_tree"),
     "loop": ("tribots.benchmarks.loop", "bench_loop"),
+    "startup": ("tribots.benchmarks.startup", "bench_startup"),
 }
 """name -> (module, function); the function takes no arguments and returns a dict."""
 

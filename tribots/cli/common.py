@@ -98,12 +98,3 @@ def preset_names() -> str:
     from sim.presets import PRESETS
 
     return ", ".join(PRESETS)
-
-
-def progress_line(line: str) -> None:
-    """Overwrite one status line on stderr (a plain line per update when not a terminal)."""
-    if sys.stderr.isatty():
-        sys.stderr.write("\r" + line + "\033[K")
-    else:
-        sys.stderr.write(line + "\n")
-    sys.stderr.flush()

@@ -17,9 +17,9 @@ from tribots.cli.common import (
     emit,
     preset_arg,
     preset_names,
-    progress_line,
 )
 from tribots.cli.lookahead import add_lookahead, lookahead_arg
+from tribots.core.progress import ProgressLine
 from tribots.core.report import pct, seconds
 
 ALONE = ("learned", "catch")
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         probe = cfg.build(d)
     except ConfigError as e:
         raise UsageError(str(e)) from None
-    progress = None if args.quiet else progress_line
+    progress = None if args.quiet else ProgressLine()
     from tribots.evaluation.scenario import EstimateSource, TruthSource
 
     sources = {"truth": ["truth"], "estimate": ["estimate"], "both": ["truth", "estimate"]}
@@ -141,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
                     progress=progress,
                 )
             )
+    if progress is not None:
+        progress.end()
     w = max(len(r.tree) for r in results)
     noise = "clean" if args.clean else "noisy"
     world = {

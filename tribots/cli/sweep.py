@@ -4,7 +4,8 @@ on Ray, and report each figure over the training seeds."""
 import argparse
 import os
 
-from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit, progress_line
+from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit
+from tribots.core.progress import ProgressLine
 
 
 def _epilog(p: argparse.ArgumentParser) -> None:
@@ -85,22 +86,20 @@ def run(args: argparse.Namespace) -> int:
         runs = expand(
             parse_experiments(args.experiments), parse_seeds(args.seeds), sets, args.cases
         )
+        progress = None if args.quiet else ProgressLine()
         summary = run_sweep(
             runs,
             args.out,
             varied=list(sets),
             workers=args.workers,
             ray=args.ray,
-            progress=None if args.quiet else progress_line,
+            progress=progress,
         )
     except SweepError as e:
         raise UsageError(str(e)) from None
     except FileExistsError as e:
         raise UsageError(f"--out: {e}") from None
-    if not args.quiet and not args.json:
-        import sys
-
-        if sys.stderr.isatty():
-            sys.stderr.write("\n")
+    if progress is not None:
+        progress.end()
     emit(args, summary, table(summary))
     return 0

@@ -1,7 +1,6 @@
 """``tribots train``: learn an intercept policy by Q-learning and write a policy file."""
 
 import argparse
-import sys
 from pathlib import Path
 
 from tribots.cli.common import (
@@ -14,8 +13,8 @@ from tribots.cli.common import (
     emit,
     preset_arg,
     preset_names,
-    progress_line,
 )
+from tribots.core.progress import ProgressLine
 from tribots.core.report import pct, seconds
 
 
@@ -100,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     compensate = args.compensate
     if compensate is None:
         compensate = bool(preset.command_delay_cycles or preset.observation_delay_cycles)
-    progress = None if args.quiet else progress_line
+    progress = None if args.quiet else ProgressLine()
     result = train(
         preset,
         spec,
@@ -113,8 +112,8 @@ def run(args: argparse.Namespace) -> int:
         compensate=compensate,
         **settings,
     )
-    if progress is not None and sys.stderr.isatty():
-        sys.stderr.write("\n")
+    if progress is not None:
+        progress.end()
     meta = {
         "name": out.name,
         "steps": args.steps,

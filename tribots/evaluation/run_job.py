@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from tribots.core.progress import clock
 from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts, score, usage_summary
 from tribots.runtime.controller import Controller, ControllerConfig
 from tribots.runtime.cycle_stats import CycleStats
@@ -103,12 +104,12 @@ def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerCo
     )
 
 
-def warm_up(config: ControllerConfig, preset: Any, episodes: int = 4) -> float:
+def warm_up(config: ControllerConfig, preset: Any, episodes: int = 1) -> float:
     """Run a throwaway controller of ``config`` over a few in-process episodes, so that every
     compiled kernel it uses is loaded (or, on a fresh clone, compiled) before the first real
-    cycle, not in it; the simulator started next finds them in the cache too. Returns the
-    seconds it took (mostly loading the kernels; what it compiled, if anything,
-    :class:`tribots.core.compile_watch.CompileWatch` tells)."""
+    cycle, not in it (one episode loads all of them: 20 more loaded none, measured with the
+    shipped tree). Returns the seconds it took (mostly loading the kernels; what it compiled,
+    if anything, :class:`tribots.core.compile_watch.CompileWatch` tells)."""
     from behaviours.base import drive_acceleration
     from sim.batch import Episode
     from sim.cases import make_cases
@@ -264,11 +265,15 @@ def run_job(
                 )
                 truth_out = (data.get("truth_runs") or {}).get("truth_at_command_time", {})
                 n = len(starts)
+                t_episodes = time.monotonic()
+                ended = [0]
 
                 def line(r: dict) -> None:
                     tr = truth_out.get("outcomes")
                     extra = f"  [truth: {tr[r['index']]}]" if tr else ""
-                    say(_episode_line(r, n) + extra)
+                    ended[0] += 1
+                    left = (time.monotonic() - t_episodes) / ended[0] * max(n - ended[0], 0)
+                    say(_episode_line(r, n) + extra + f"  (about {clock(left)} left)")
                     if on_episode is not None:
                         on_episode(r)
 

@@ -36,6 +36,7 @@ from sim.scoring import OutcomeFigures, outcome_figures
 from sim.truth import world_state_from_row
 from tribots.core.constants import CYCLE_DT
 from tribots.core.latency import CommandsInFlight
+from tribots.core.progress import progress_text
 from tribots.core.state import STATE_SIZE
 from tribots.core.types import DriveCommand, WorldState
 
@@ -267,7 +268,8 @@ def run_scenarios(
             tick_ns.extend(r.tick_ns)
         if progress is not None and ((i + 1) % 100 == 0 or i + 1 == n):
             k = outcomes.count("intercept")
-            progress(f"{name}: {i + 1}/{n} episodes, intercept {100 * k / (i + 1):.1f}%")
+            done = progress_text(i + 1, n, time.perf_counter() - t0, "episodes")
+            progress(f"{name}: {done}, intercept {100 * k / (i + 1):.1f}%")
     figures = outcome_figures(
         n,
         outcomes.count("intercept"),

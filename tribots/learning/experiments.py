@@ -9,7 +9,6 @@ import csv
 import json
 import math
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
@@ -157,9 +156,13 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
     preset = get_preset(exp.preset)
     spec = map_spec(preset, exp.map, exp.layout, mirror=exp.mirror)
 
+    from tribots.core.progress import ProgressLine
+
+    # workers train side by side: plain lines (no rewriting one line), one every few seconds
+    shown = ProgressLine(tty=False)
+
     def progress(line: str) -> None:
-        sys.stderr.write(f"[{exp.key}] {line}\n")
-        sys.stderr.flush()
+        shown(f"[{exp.key}] {line}")
 
     r = train(
         preset,
@@ -173,6 +176,7 @@ def _run_one(args: tuple[Experiment, int, int, int, int, str]) -> ExperimentResu
         compensate=exp.compensate,
         **exp.settings,
     )
+    shown.end()
     final = score_policy(r.policy(exp.key), preset, final_cases, DEFAULT_TEST_SEED).to_dict()
     path = Path(out) / f"{exp.key}.policy"
     meta = {

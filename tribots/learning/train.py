@@ -18,6 +18,7 @@ from sim.scoring import Score, score_policy
 from tribots.core.approx import GRID, LATTICE, FunctionMap
 from tribots.core.constants import ACTION_CYCLES, CYCLE_STEPS
 from tribots.core.mdp import N_ACTIONS
+from tribots.core.progress import progress_text
 from tribots.core.state import STATE_SIZE
 from tribots.learning.batch_policy import LearnedPolicy
 from tribots.learning.qlearn import (
@@ -208,7 +209,10 @@ def train(
         t_train += time.perf_counter() - t1
         done = nxt
         rate = done / t_train if t_train > 0 else math.nan
-        line = f"{done:>11,} steps  {rate / 1e6:5.2f} M steps/s"
+        line = (
+            f"train: {progress_text(done, steps, time.perf_counter() - t0, 'steps')}, "
+            f"{rate / 1e6:.2f} M steps/s"
+        )
         if done in marks:
             s: Score = score_policy(policy, preset, eval_cases, eval_seed)
             result.curve.append(
@@ -219,7 +223,7 @@ def train(
                     "mean_time": s.mean_time,
                 }
             )
-            line += f"  intercept {100 * s.intercept:5.1f}%  contact {100 * s.contact:5.1f}%"
+            line += f", intercept {100 * s.intercept:.1f}%, contact {100 * s.contact:.1f}%"
         if progress is not None:
             progress(line)
     result.seconds = time.perf_counter() - t0

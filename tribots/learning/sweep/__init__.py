@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from tribots.core.progress import progress_text
 from tribots.core.report import pct
 from tribots.learning.sweep.grid import (
     Run,
@@ -91,13 +92,12 @@ def run_sweep(
         for done, output in enumerate(outputs, 1):
             record = store(out, output.run, output.record, output.policy)
             elapsed = time.perf_counter() - t_start
-            left = elapsed / done * (len(todo) - done)
             p = output.run.param_dict
             label = "".join(f" {k}={value_text(p[k])}" for k in varied or [])
             say(
-                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
-                f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
-                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+                f"sweep: {progress_text(done, len(todo), elapsed, 'runs')} ({skipped} "
+                f"skipped); last: {output.run.experiment}{label} seed {output.run.seed}, "
+                f"intercept {pct(record.get('intercept'))}"
             )
     records = []
     for run in runs:
@@ -119,10 +119,3 @@ def run_sweep(
     }
     write_results(out, summary, runs, records)
     return summary
-
-
-def _clock(s: float) -> str:
-    s = round(s)
-    return (
-        f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
-    )

@@ -1,0 +1,142 @@
+"""Start-up: what the first commands import and compile (issue 13, part 2).
+
+These check behaviour, not time: the modules a fresh interpreter holds after an import (in a
+subprocess, since this one has imported everything), and what numba compiled. The seconds are
+``tribots bench startup``'s.
+"""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+from numba import njit
+
+from tribots.core.compile_watch import FIRST_LINE, CompileWatch, compile_note
+
+HEAVY = ("numpy", "numba", "scipy", "matplotlib", "filterpy", "zmq", "msgpack", "llvmlite")
+KERNEL_MODULES = ("tribots.core.model", "tribots.core.planner", "sim.batch", "sim.physics")
+
+
+def _modules_after(code: str) -> set[str]:
+    """The modules a fresh interpreter has loaded after running ``code``."""
+    script = textwrap.dedent(code) + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))\n"
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return set(json.loads(r.stdout.strip().splitlines()[-1]))
+
+
+def _tops(mods: set[str]) -> set[str]:
+    return {m.split(".")[0] for m in mods}
+
+
+def test_the_command_line_parser_loads_nothing_heavy():
+    """``tribots --help`` (and every command's parsing) builds all registrations: none may load
+    numpy, numba, scipy, matplotlib, the link's libraries or a kernel module."""
+    mods = _modules_after("import tribots.cli; tribots.cli.build_parser().format_help()")
+    assert not _tops(mods) & set(HEAVY), sorted(_tops(mods) & set(HEAVY))
+    assert not mods & set(KERNEL_MODULES)
+
+
+def test_the_world_model_loads_no_statistics_or_plotting():
+    """filterpy's package imports scipy.stats (its log-likelihood) and more; the world model
+    takes only filterpy's KalmanFilter class and loads neither."""
+    mods = _modules_after("import worldmodel")
+    for m in ("scipy.stats", "scipy.linalg", "matplotlib", "filterpy", "filterpy.stats"):
+        assert m not in mods, m
+
+
+def test_filterpy_imported_afterwards_is_whole():
+    """The class is loaded under private names: filterpy itself, imported later in the same
+    process, is the whole package, and the two classes run the same code."""
+    mods = _modules_after(
+        """
+        import pickle
+        import worldmodel.kalman_filter as k
+        import filterpy, filterpy.kalman, filterpy.gh, filterpy.stats
+        ours, theirs = k.KalmanFilter.update.__code__, filterpy.kalman.KalmanFilter.update.__code__
+        assert ours.co_filename == theirs.co_filename and ours.co_code == theirs.co_code
+        f = k.KalmanFilter(dim_x=2, dim_z=1)
+        assert type(pickle.loads(pickle.dumps(f))) is k.KalmanFilter
+        f.predict()
+        f.update(1.0)
+        assert f.log_likelihood < 0.0  # the stand-in for filterpy.stats.logpdf loads the real one
+        """
+    )
+    assert "scipy.stats" in mods  # by the log-likelihood, asked for here only
+
+
+def test_the_run_path_loads_no_plotting():
+    """Everything ``tribots run --no-plots`` builds before its first cycle, without matplotlib
+    (it is imported for the pictures only)."""
+    mods = _modules_after(
+        """
+        import tribots.cli, tribots.cli.run
+        from tribots.evaluation.run_job import RunOptions, controller_config
+        from tribots.runtime.controller import Controller
+        from sim.presets import get_preset
+        import drivers.client, tribots.runtime.session
+        o = RunOptions(lockstep=True, episodes=1, out=None).resolved()
+        Controller(controller_config(o, None, get_preset(o.preset)))
+        """
+    )
+    assert "matplotlib" not in _tops(mods)
+    assert "scipy.stats" not in mods
+
+
+def test_a_warm_start_compiles_nothing():
+    """A second process warming the controller up finds every kernel in the cache the first
+    one left (whatever this suite's cache held before)."""
+    script = """
+        from tribots.core.compile_watch import CompileWatch
+        from tribots.evaluation.run_job import RunOptions, controller_config, warm_up
+        from sim.presets import get_preset
+        import json
+        o = RunOptions(lockstep=True, episodes=1, out=None).resolved()
+        preset = get_preset(o.preset)
+        with CompileWatch() as w:
+            warm_up(controller_config(o, None, preset), preset)
+        print(json.dumps(w.compiled))
+    """
+    runs = []
+    for _ in range(2):
+        r = subprocess.run(
+            [sys.executable, "-c", textwrap.dedent(script)],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+        assert r.returncode == 0, r.stderr
+        runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    assert runs[1] == []
+
+
+def test_the_watch_sees_a_compilation_and_not_a_call():
+    @njit  # no cache: compiled in this process
+    def twice(x):
+        return 2 * x
+
+    with CompileWatch() as w:
+        twice(3)
+    assert len(w.compiled) == 1 and "twice(int64)" in w.compiled[0]
+    assert w.compile_seconds > 0.0
+    with CompileWatch() as w:
+        twice(4)  # the same signature: nothing to compile
+    assert w.compiled == []
+
+
+def test_the_note_speaks_only_when_something_compiles():
+    @njit
+    def thrice(x):
+        return 3 * x
+
+    lines: list[str] = []
+    with compile_note(lines.append):
+        thrice(1.0)
+    assert lines[0] == FIRST_LINE
+    assert lines[1].startswith("compiled 1 kernel in ")
+    lines.clear()
+    with compile_note(lines.append):
+        thrice(2.0)
+    assert lines == []
+
