@@ -41,6 +41,9 @@ COMMANDS = (
 
 NO_KERNELS = frozenset({"keys", "conformance"})
 """Subcommands that load no numba kernels: not watched for compilation (which loads numba)."""
+OWN_NOTE = frozenset({"run"})
+"""Subcommands that watch their own compilation: ``run`` starts the simulator first, before
+it loads numba (:mod:`tribots.evaluation.run_job`)."""
 
 
 class _ParseError(Exception):
@@ -80,6 +83,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line (``argv``; None: the process's own, and it ends after this)."""
+    code = _main(argv)
+    if argv is None:
+        _before_exit()
+    return code
+
+
+def _before_exit() -> None:
+    """Let the interpreter end quickly: its last garbage collection walks every object numba
+    made (its typing tables), about 0.6 s here, once the kernels are loaded. Frozen objects
+    are left to the process's end instead. Only when the process ends next (not for tests,
+    which call :func:`main` with arguments, many times in one process)."""
+    import gc
+
+    gc.freeze()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except _ParseError as e:
@@ -101,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     """The command, with a line when it compiles kernels (a first run on an empty cache)."""
-    if args.command in NO_KERNELS or getattr(args, "quiet", False):
+    if args.command in NO_KERNELS | OWN_NOTE or getattr(args, "quiet", False):
         return args.fn(args)
     from tribots.core.compile_watch import compile_note
 

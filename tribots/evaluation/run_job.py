@@ -6,7 +6,12 @@ the link, against a simulator it starts itself or against a robot side at an end
 the loop (:mod:`tribots.runtime.loop`) on the controller (:mod:`tribots.runtime.controller`),
 optionally the same controller in-process on the true state (``truth_runs``), the robot
 stopped before anything ends, the summary, and the pictures (:mod:`tribots.evaluation.plots`).
+
+The simulator is started first, before this process loads the controller (numba, the world
+model, the tree): the two start side by side, and the run waits for the slower.
 """
+
+from __future__ import annotations
 
 import math
 import sys
@@ -14,15 +19,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from tribots.core.progress import clock
-from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts, score, usage_summary
-from tribots.runtime.controller import Controller, ControllerConfig
-from tribots.runtime.cycle_stats import CycleStats
-from tribots.runtime.loop import RECONNECT_S, SILENCE_LIMIT_S, ControlLoop
+from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
 from tribots.runtime.session import (
     Interrupted,
     StopSignals,
@@ -31,6 +31,12 @@ from tribots.runtime.session import (
     start_simulator,
     stop_robot,
 )
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from tribots.runtime.controller import ControllerConfig
+    from tribots.runtime.cycle_stats import CycleStats
 
 __all__ = ["DEFAULT_EPISODES", "DEFAULT_OUT", "PAPER", "RunOptions", "run_job", "truth_runs"]
 
@@ -78,7 +84,7 @@ class RunOptions:
     reconnect_s: float = RECONNECT_S
     """A simulator silent past the silence limit is waited for this long more (braking)."""
 
-    def resolved(self) -> "RunOptions":
+    def resolved(self) -> RunOptions:
         from sim.cases import DEFAULT_TEST_SEED
         from tribots.evaluation.lab import LAB_PRESET, LAB_RUNS
 
@@ -94,6 +100,8 @@ class RunOptions:
 
 
 def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerConfig:
+    from tribots.runtime.controller import ControllerConfig
+
     policy = None if o.policy == "tree" else o.policy
     if policy not in (None, "learned", "catch"):
         policy = str(Path(policy).expanduser().resolve())
@@ -114,6 +122,7 @@ def warm_up(config: ControllerConfig, preset: Any, episodes: int = 1) -> float:
     from sim.batch import Episode
     from sim.cases import make_cases
     from sim.sensors import SensorModel, observation_time
+    from tribots.runtime.controller import Controller
 
     t = time.monotonic()
     c = Controller(config)
@@ -138,6 +147,7 @@ def truth_runs(
     the time the command acts as the world model predicts its estimate (unless the config
     does not compensate), and the truth at that time itself (perfect sensing and
     compensation)."""
+    from tribots.evaluation.hooks import score
     from tribots.evaluation.scenario import CommandTimeTruthSource, TruthSource, run_scenarios
 
     def progress(_line: str) -> None:
@@ -181,10 +191,11 @@ def run_job(
     warn: Callable[[str], None] = _stderr,
     on_server: Callable[[Any], None] | None = None,
     on_episode: Callable[[dict], None] | None = None,
+    note_compiling: bool = True,
 ) -> dict[str, Any]:
     """Run the job; the result as a dict (``tribots run --json``). ``say`` gets the live
-    lines, ``warn`` the line of a lost link (stderr); ``on_server`` the simulator's process
-    handle (tests)."""
+    lines, ``warn`` the line of a lost link and of kernels compiled (stderr; not the latter
+    unless ``note_compiling``); ``on_server`` the simulator's process handle (tests)."""
     from sim.presets import get_preset
 
     t_job = time.monotonic()
@@ -200,14 +211,13 @@ def run_job(
         "compensation": o.compensate,
         "interrupted": False,
     }
-    stats = CycleStats()
     peer = None
     driver = None
     hook: Any = None
+    stats: Any = None
     stopped: dict[str, bool] = {}
     with StopSignals() as stop:
         try:
-            starts, rows = make_starts(o.scenario, preset, o.episodes, o.seed)
             if sim_backend:  # it starts (imports, loads its kernels) while we load ours
                 t = time.monotonic()
                 peer = start_simulator(
@@ -215,9 +225,18 @@ def run_job(
                 )
                 if on_server is not None:
                     on_server(peer.proc)
-            # load (on a fresh clone: compile, which tribots.cli says) every kernel before the
-            # link is open
-            warm_up(controller_config(o, None, preset), preset)
+            from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts
+            from tribots.runtime.controller import Controller
+            from tribots.runtime.cycle_stats import CycleStats
+            from tribots.runtime.loop import ControlLoop
+
+            stats = CycleStats()
+            starts, rows = make_starts(o.scenario, preset, o.episodes, o.seed)
+            # load (on a fresh clone: compile, and say so) every kernel before the link is open
+            from tribots.core.compile_watch import compile_note
+
+            with compile_note(warn if note_compiling else lambda _line: None):
+                warm_up(controller_config(o, None, preset), preset)
             stop.check()
             if peer is not None:
                 endpoint = peer.wait_ready()
@@ -319,6 +338,10 @@ def run_job(
                     stopped["server_saw_bye"] = server_saw_bye(peer)
                     stopped["server_exit_code"] = peer.proc.returncode
     data["robot_stopped"] = stopped
+    if stats is None:  # stopped before the loop was made
+        from tribots.runtime.cycle_stats import CycleStats
+
+        stats = CycleStats()
     if driver is not None:
         data["link"] = {
             k: v for k, v in driver.stats().items() if k in ("frames", "superseded", "commands",
@@ -352,6 +375,8 @@ def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -
 
 
 def _results(hook: Any) -> dict[str, Any]:
+    from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, score, usage_summary
+
     if isinstance(hook, ScenarioHook):
         res = hook.results
         out = score([r["outcome"] for r in res], [r["time"] for r in res])
@@ -384,6 +409,9 @@ def _episode_line(r: dict, n: int) -> str:
 
 
 def _pictures(o: RunOptions, data: dict, hook: Any, stats: CycleStats) -> dict[str, str]:
+    import numpy as np
+
+    from tribots.evaluation.hooks import ScenarioHook
     from tribots.evaluation.plots import plot_timing, plot_trajectories
 
     out = Path(o.out)
