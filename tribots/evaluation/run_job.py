@@ -195,7 +195,8 @@ def run_job(
 ) -> dict[str, Any]:
     """Run the job; the result as a dict (``tribots run --json``). ``say`` gets the live
     lines, ``warn`` the line of a lost link and of kernels compiled (stderr; not the latter
-    unless ``note_compiling``); ``on_server`` the simulator's process handle (tests)."""
+    unless ``note_compiling``); ``on_server`` the simulator's process handle once it serves
+    (tests)."""
     from sim.presets import get_preset
 
     t_job = time.monotonic()
@@ -223,8 +224,6 @@ def run_job(
                 peer = start_simulator(
                     preset.name, lockstep=o.lockstep, noisy=bool(o.noisy), seed=o.seed, wait=False
                 )
-                if on_server is not None:
-                    on_server(peer.proc)
             from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts
             from tribots.runtime.controller import Controller
             from tribots.runtime.cycle_stats import CycleStats
@@ -240,6 +239,8 @@ def run_job(
             stop.check()
             if peer is not None:
                 endpoint = peer.wait_ready()
+                if on_server is not None:  # once it serves
+                    on_server(peer.proc)
                 say(
                     f"simulator: tribots sim serve (pid {peer.proc.pid}) on {endpoint}, "
                     f"preset {preset.name}, {'noisy' if o.noisy else 'clean'} sensors, "
