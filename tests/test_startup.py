@@ -6,6 +6,7 @@ subprocess, since this one has imported everything), and what numba compiled. Th
 """
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -119,6 +120,7 @@ def test_the_watch_sees_a_compilation_and_not_a_call():
     with CompileWatch() as w:
         twice(3)
     assert len(w.compiled) == 1 and "twice(int64)" in w.compiled[0]
+    assert w.cached == []  # not cache=True
     assert w.compile_seconds > 0.0
     with CompileWatch() as w:
         twice(4)  # the same signature: nothing to compile
@@ -134,9 +136,35 @@ def test_the_note_speaks_only_when_something_compiles():
     with compile_note(lines.append):
         thrice(1.0)
     assert lines[0] == FIRST_LINE
-    assert lines[1].startswith("compiled 1 kernel in ")
+    assert lines[1].startswith("compiled kernels in ")  # none of them for the disk cache
     lines.clear()
     with compile_note(lines.append):
         thrice(2.0)
     assert lines == []
 
+
+
+def test_an_empty_cache_compiles_once_and_the_next_process_loads(tmp_path):
+    """On a fresh cache a kernel is compiled (and counted as one of ours, kept on disk); a
+    second process with the same cache compiles nothing."""
+    script = textwrap.dedent(
+        """
+        import json
+        from tribots.core.compile_watch import CompileWatch
+        from tribots.core.model import wrap_angle
+        with CompileWatch() as w:
+            wrap_angle(1.0)
+        print(json.dumps([w.compiled, w.cached]))
+        """
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    seen = []
+    for _ in range(2):
+        r = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300
+        )
+        assert r.returncode == 0, r.stderr
+        seen.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    (compiled, cached), (again, _) = seen
+    assert any("wrap_angle(float64)" in c for c in cached) and set(cached) <= set(compiled)
+    assert again == []

@@ -25,11 +25,14 @@ from worldmodel.propagate import Ball, ball_args, propagate_kernel
 
 # The filter's state is one row of floats: the mean (x, y, heading, vx, vy, omega), then per
 # axis the covariance of (position, rate) as (var position, cov, var rate).
+# The per-axis helpers are inlined into their callers (numba's inline="always"): called with
+# the axes' offsets as constants, numba would compile a version of each for each axis (three
+# compilations each on a fresh cache, for the same machine code LLVM inlines anyway).
 _PX, _PY, _PH = 6, 9, 12
 _ROW = 15
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _predict_axis(src: np.ndarray, dst: np.ndarray, i: int, dt: float, q: float) -> None:
     # P = F P F' + Q for F = [[1, dt], [0, 1]], Q of white acceleration with variance q
     # (float exponents: compiled, an integer power is not the interpreter's pow to the bit)
@@ -39,7 +42,7 @@ def _predict_axis(src: np.ndarray, dst: np.ndarray, i: int, dt: float, q: float)
     dst[i + 2] = vv + dt * dt * q
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_axis(
     s: np.ndarray, i: int, j: int, p: int, yp: float, yv: float, rp: float, rv: float
 ) -> None:
@@ -58,7 +61,7 @@ def _update_axis(
     s[p + 2] = c - (k21 * b + k22 * c)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_rate(s: np.ndarray, i: int, j: int, p: int, yv: float, rv: float) -> None:
     # only the rate measured (no pose this frame)
     a, b, c = s[p], s[p + 1], s[p + 2]

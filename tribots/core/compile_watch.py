@@ -31,13 +31,16 @@ class _Listener(event.Listener):
 
 
 class CompileWatch:
-    """A context manager: the kernels compiled while it is open, in :attr:`compiled`
-    (``module.function(argument types)``, nested kernels included). ``on_first`` is called
-    once, at the first compilation, before it starts (for the progress line)."""
+    """A context manager: what numba compiled while it is open, in :attr:`compiled`
+    (``module.function(argument types)``: nested kernels and numba's own implementations of
+    numpy functions included), and of those the kernels kept in the on-disk cache (ours,
+    ``cache=True``) in :attr:`cached`. ``on_first`` is called once, at the first compilation,
+    before it starts (for the progress line)."""
 
     def __init__(self, on_first: Callable[[], None] | None = None) -> None:
         self.on_first = on_first
         self.compiled: list[str] = []
+        self.cached: list[str] = []
         self.seconds = 0.0
         """Wall time the block took."""
         self.compile_seconds = 0.0
@@ -53,9 +56,13 @@ class CompileWatch:
         if self._depth == 0:
             self._t_compile = time.monotonic()
         self._depth += 1
-        f = data["dispatcher"].py_func
+        dispatcher = data["dispatcher"]
+        f = dispatcher.py_func
         args = ", ".join(str(a) for a in data["args"])
-        self.compiled.append(f"{f.__module__}.{f.__qualname__}({args})")
+        name = f"{f.__module__}.{f.__qualname__}({args})"
+        self.compiled.append(name)
+        if type(getattr(dispatcher, "_cache", None)).__name__ not in ("NullCache", "NoneType"):
+            self.cached.append(name)
 
     def _ended(self) -> None:
         self._depth -= 1
@@ -84,5 +91,6 @@ def compile_note(write: Callable[[str], None] = _stderr) -> Iterator[CompileWatc
     with watch:
         yield watch
     if watch.compiled:
-        n = len(watch.compiled)
-        write(f"compiled {n} kernel{'s' * (n != 1)} in {watch.compile_seconds:.1f} s")
+        n = len(watch.cached)
+        what = f"{n} kernel{'s' * (n != 1)}" if n else "kernels"
+        write(f"compiled {what} in {watch.compile_seconds:.1f} s")
