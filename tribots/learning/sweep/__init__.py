@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from tribots.core.progress import progress_text
+from tribots.core.progress import clock
 from tribots.core.report import pct
 from tribots.learning.sweep.grid import (
     Run,
@@ -92,12 +92,13 @@ def run_sweep(
         for done, output in enumerate(outputs, 1):
             record = store(out, output.run, output.record, output.policy)
             elapsed = time.perf_counter() - t_start
+            left = elapsed / done * (len(todo) - done)
             p = output.run.param_dict
             label = "".join(f" {k}={value_text(p[k])}" for k in varied or [])
             say(
-                f"sweep: {progress_text(done, len(todo), elapsed, 'runs')} ({skipped} "
-                f"skipped); last: {output.run.experiment}{label} seed {output.run.seed}, "
-                f"intercept {pct(record.get('intercept'))}"
+                f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
+                f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
+                f"{clock(elapsed)} elapsed, about {clock(left)} left"
             )
     records = []
     for run in runs:
