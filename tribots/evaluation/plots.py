@@ -50,7 +50,8 @@ def plot_trajectories(
     colours = behaviour_colours(names)
     cols = min(6, max(1, n))
     rows = max(1, math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(2.1 * cols, 2.1 * rows + 0.7), squeeze=False)
+    width, height = 2.1 * cols, 2.1 * rows + 0.7
+    fig, axes = plt.subplots(rows, cols, figsize=(width, height), squeeze=False)
     for ax in axes.flat[n:]:
         ax.axis("off")
     for i in range(n):
@@ -80,10 +81,28 @@ def plot_trajectories(
     more = f" (first {n} of {len(episodes)})" if len(episodes) > n else ""
     fig.suptitle(f"{title}{more}\nrobot coloured by the behaviour in control ({source})",
                  fontsize=9)  # fmt: skip
-    fig.tight_layout(rect=(0, 0.05, 1, 0.97))
+    _fixed_layout(fig, width, height, rows, cols)
     fig.savefig(path, dpi=80)
     plt.close(fig)
     return path
+
+
+def _fixed_layout(fig: Any, width: float, height: float, rows: int, cols: int) -> None:
+    """Margins and gaps in inches, for the titles, tick labels and legend of these panels:
+    ``tight_layout`` measured every tick label of every panel, most of the picture's time (9 of
+    13 s for 20 panels on a loaded 2-core VM)."""
+    top, bottom, left, right = 0.85, 0.55, 0.4, 0.1  # suptitle and titles; legend; ticks
+    gap_h, gap_w = 0.6, 0.45  # a panel's two-line title above, ticks of the one below
+    ax_h = (height - top - bottom - (rows - 1) * gap_h) / rows
+    ax_w = (width - left - right - (cols - 1) * gap_w) / cols
+    fig.subplots_adjust(
+        left=left / width,
+        right=1.0 - right / width,
+        bottom=bottom / height,
+        top=1.0 - top / height,
+        hspace=gap_h / ax_h,
+        wspace=gap_w / ax_w,
+    )
 
 
 def plot_timing(stats: Any, path: Path, title: str) -> Path:
