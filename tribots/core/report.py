@@ -23,4 +23,3 @@ def pct(x: float | None) -> str:
 
 def seconds(x: float | None) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.3f} s"
-
