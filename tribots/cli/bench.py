@@ -17,6 +17,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "tree": ("tribots.benchmarks.tree", "bench_tree"),
     "loop": ("tribots.benchmarks.loop", "bench_loop"),
     "gym": ("tribots.benchmarks.gym", "bench_gym"),
+    "startup": ("tribots.benchmarks.startup", "bench_startup"),
 }
 """name -> (module, function); the function takes no arguments and returns a dict."""
 

@@ -4,19 +4,15 @@ on Ray, and report each figure over the training seeds."""
 import argparse
 import os
 
-from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit, progress_line
+from tribots.cli.common import EVAL_CASES_MAX, UsageError, add_command, bounded, emit
+from tribots.core.progress import ProgressLine
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def _epilog(p: argparse.ArgumentParser) -> None:
+    """The epilog, which names every parameter (the trainer's load numba): for --help only."""
     from tribots.learning.sweep import known_parameters
 
     known = ", ".join(sorted(known_parameters()))
-    p = add_command(
-        sub,
-        "sweep",
-        "train a grid of experiments x seeds x parameters and report figures over seeds",
-        run,
-    )
     p.epilog = (
         f"parameters for --set: {known}. Each run trains one map with one seed, scores its "
         "final greedy policy on the preset's standard test set (seed 2006) and is kept under "
@@ -24,6 +20,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run) and OUT/summary.json (per group: mean, sd, min, max and a 95% Student "
         "t-interval over the seeds)."
     )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "sweep",
+        "train a grid of experiments x seeds x parameters and report figures over seeds",
+        run,
+    )
+    p.fill_help = _epilog  # type: ignore[attr-defined]  (see tribots.cli._Parser.format_help)
     p.add_argument(
         "--experiments",
         default="lattice",
@@ -89,23 +95,21 @@ def run(args: argparse.Namespace) -> int:
         runs = expand(
             parse_experiments(args.experiments), parse_seeds(args.seeds), sets, args.cases
         )
+        progress = None if args.quiet else ProgressLine()
         summary = run_sweep(
             runs,
             args.out,
             varied=list(sets),
             workers=args.workers,
             ray=args.ray,
-            progress=None if args.quiet else progress_line,
+            progress=progress,
             lookahead=depths,
         )
     except SweepError as e:
         raise UsageError(str(e)) from None
     except FileExistsError as e:
         raise UsageError(f"--out: {e}") from None
-    if not args.quiet and not args.json:
-        import sys
-
-        if sys.stderr.isatty():
-            sys.stderr.write("\n")
+    if progress is not None:
+        progress.end()
     emit(args, summary, table(summary))
     return 0

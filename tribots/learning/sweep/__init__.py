@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from tribots.core.progress import clock
 from tribots.core.report import pct
 from tribots.learning.sweep.grid import (
     Run,
@@ -148,7 +149,7 @@ def _train(
             say(
                 f"sweep: {done}/{len(todo)} done ({skipped} skipped): {output.run.experiment}"
                 f"{label} seed {output.run.seed} intercept {pct(record.get('intercept'))}; "
-                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+                f"{clock(elapsed)} elapsed, about {clock(left)} left"
             )
 
 
@@ -201,12 +202,5 @@ def _score_planned(
             say(
                 f"sweep: planned {done}/{len(jobs)}: {o.run.experiment} seed {o.run.seed} "
                 f"depth {o.lookahead} intercept {pct(o.score.get('intercept'))}; "
-                f"{_clock(elapsed)} elapsed, about {_clock(left)} left"
+                f"{clock(elapsed)} elapsed, about {clock(left)} left"
             )
-
-
-def _clock(s: float) -> str:
-    s = round(s)
-    return (
-        f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
-    )
