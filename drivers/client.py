@@ -381,6 +381,12 @@ class Driver:
         self._early = None
         self.recorder = recorder
 
+    def note(self, kind: str, make: Callable[[], dict]) -> None:
+        """Log a record of the controller's own (a ``decision``, ``tribots/logs/decision.py``);
+        ``make`` builds it, called only if something is being logged."""
+        if self.recorder is not None or self._early is not None:
+            self._record(kind, make())
+
     def _record(self, kind: str, d: dict) -> None:
         if self.recorder is not None:
             self.recorder.record(kind, d)

@@ -31,6 +31,7 @@ COMMANDS = (
     "conformance",
     "drive",
     "replay",
+    "log",
     "tree",
     "behaviours",
     "scenario",

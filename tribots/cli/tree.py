@@ -19,6 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the tree is marked with the last decision); format in tribots/core/worldjson.py",
     )
     p.add_argument("--no-params", action="store_true", help="leave the parameters out")
+    p.add_argument(
+        "--dot",
+        action="store_true",
+        help="print the tree as Graphviz text instead (tribots tree --dot | dot -Tpng -o tree.png)",
+    )
 
 
 def node_dict(b, parent=None) -> dict:
@@ -52,6 +57,11 @@ def run(args: argparse.Namespace) -> int:
         except WorldFileError as e:
             raise UsageError(str(e)) from None
     root = cfg.build()
+    if args.dot:
+        from behaviours.dot import tree_dot
+
+        print(tree_dot(root, not args.no_params), end="")
+        return 0
     ticker = TreeTicker(root)
     lines = [f"tree {cfg.source}" + (" (the default tree)" if args.config is None else "")]
     decisions = []

@@ -356,6 +356,7 @@ def _recorder(path: str, driver: Any, config: ControllerConfig, o: RunOptions) -
     meta = {
         "controller": STEP_FACTORY,
         "controller_args": config.as_args(),
+        "description": config.describe(),
         "endpoint": driver.endpoint,
         "robot_side": driver.welcome.name,
         "scenario": o.scenario,

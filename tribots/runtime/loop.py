@@ -43,6 +43,7 @@ from typing import Any, Protocol
 
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
+from tribots.logs.decision import decision_message
 from tribots.runtime.cycle_stats import CycleStats
 from tribots.runtime.deadlines import Deadlines
 
@@ -74,6 +75,12 @@ left before the next deadline."""
 
 class LinkError(RuntimeError):
     """The robot side stopped answering."""
+
+
+def ctl_trace(ctl: Any) -> Any:
+    """The decision trace of the controller's last tick, if it keeps one."""
+    ticker = getattr(ctl, "ticker", None)
+    return getattr(ticker, "trace", None)
 
 
 class Link(Protocol):
@@ -226,6 +233,9 @@ class ControlLoop:
         t5 = clock()
         c1 = self.cpu_clock()
         self.last_frame_seq = frame.sensor.seq
+        note = getattr(link, "note", None)
+        if note is not None:  # the decision into the log, if the link records one
+            note("decision", lambda: decision_message(ctl_trace(ctl), ctl.leaf, frame.sensor.seq))
         if self.hook is not None:
             self.hook.after_cycle(frame, world, cmd, ctl.leaf)
         if timed:

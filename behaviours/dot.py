@@ -1,0 +1,92 @@
+"""A behaviour tree as Graphviz text (``tribots tree --dot | dot -Tpng -o tree.png``).
+
+Nodes are behaviours (arbitrators as boxes, leaves as rounded boxes), labelled with name, type
+and parameters; edges go from an arbitrator to its options, labelled 1..n in priority order
+(1 = highest) and drawn left to right in that order. A non-interruptible option's edge is bold
+and says so. Each node also summarises when it may take control (invocation) and keep it
+(commitment): the parameters its docstring names for each, or the arbitrator's rule.
+"""
+
+import inspect
+import re
+
+from behaviours.base import Behaviour
+from behaviours.display import _fmt
+
+__all__ = ["tree_dot"]
+
+ARBITRATOR_RULE = (
+    "invocable: when an option is",
+    "committed: while its option is, or another option is invocable",
+)
+
+
+def _quote(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _tagged_params(b: Behaviour) -> dict[str, list[str]]:
+    """Parameters the class docstring marks ``(invocation)`` or ``(commitment)``."""
+    doc = inspect.getdoc(type(b)) or ""
+    out: dict[str, list[str]] = {"invocation": [], "commitment": []}
+    params = b.parameters()
+    for m in re.finditer(r"^\s*(\w+):.*\((invocation|commitment)\)\s*$", doc, re.M):
+        name, part = m.group(1), m.group(2)
+        if name in params:
+            out[part].append(f"{name}={_fmt(params[name])}")
+    return out
+
+
+def _contract(b: Behaviour) -> list[str]:
+    if b.children():
+        return list(ARBITRATOR_RULE)
+    tagged = _tagged_params(b)
+    lines = []
+    for part, word in (("invocation", "invocable"), ("commitment", "committed")):
+        if tagged[part]:
+            lines.append(f"{word}: {', '.join(tagged[part])}")
+    if not lines:
+        summary = (inspect.getdoc(type(b)) or "").split("\n", 1)[0].strip()
+        if summary:
+            lines.append(summary)
+    return lines
+
+
+def tree_dot(root: Behaviour, params: bool = True, name: str = "tree") -> str:
+    """Graphviz ``digraph`` text of the tree under ``root`` (module docstring)."""
+    ids: dict[int, str] = {}
+    nodes: list[str] = []
+    edges: list[str] = []
+
+    def node_id(b: Behaviour) -> str:
+        if id(b) not in ids:
+            ids[id(b)] = f"n{len(ids)}"
+        return ids[id(b)]
+
+    def walk(b: Behaviour) -> None:
+        nid = node_id(b)
+        kids = b.children()
+        lines = [b.name, f"[{b.kind or type(b).__name__}]"]
+        if params:
+            lines += [f"{k}={_fmt(v)}" for k, v in b.parameters().items()]
+        lines += _contract(b)
+        shape = "box" if kids else "box, style=rounded"
+        nodes.append(f"  {nid} [label={_quote(chr(10).join(lines))}, shape={shape}];")
+        flags = {id(o.behaviour): o.non_interruptible for o in getattr(b, "options", ())}
+        for i, c in enumerate(kids, 1):
+            cid = node_id(c)
+            ni = flags.get(id(c), False)
+            label = f"{i}" + (" non-interruptible" if ni else "")
+            style = ", style=bold" if ni else ""
+            edges.append(f"  {nid} -> {cid} [label={_quote(label)}{style}];")
+            walk(c)
+
+    walk(root)
+    head = [
+        f"digraph {_quote(name)} {{",
+        "  rankdir=TB;",
+        "  ordering=out;",  # options left to right in priority order
+        '  node [fontname="Helvetica", fontsize=10];',
+        '  edge [fontname="Helvetica", fontsize=9];',
+    ]
+    return "\n".join([*head, *nodes, *edges, "}"]) + "\n"

@@ -1,0 +1,90 @@
+"""The ``decision`` record: which behaviour was in control after each cycle, and why it changed.
+
+One record per answered frame, written by the control loop when the link has a recorder::
+
+    {"k": "decision", "t": ..., "m": {"frame_seq": 17, "leaf": "intercept", "event": "kept"}}
+
+On a change (``event`` ``switched``, ``started`` or ``none`` at some level of the tree) the
+record also holds ``reason`` and ``node`` (the arbitrator that changed its mind, the deepest
+one that did) and ``path`` (root to leaf), so that a timeline can say why each switch happened
+without the tree. Logs written before this record existed simply have none.
+"""
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["Switch", "decision_message", "switches"]
+
+
+def decision_message(trace: Any, leaf: str, frame_seq: int) -> dict[str, Any]:
+    """The ``m`` of a decision record for a tick's ``trace`` (a :class:`behaviours.base.Trace`
+    or None) and its ``leaf``."""
+    m: dict[str, Any] = {"frame_seq": int(frame_seq), "leaf": str(leaf), "event": "kept"}
+    if trace is None:
+        return m
+    changed = None
+    for tr in trace.levels():
+        if tr.event != "kept":
+            changed = tr
+    if changed is not None:
+        m["event"] = changed.event
+        m["node"] = changed.node
+        reason = changed.reason
+        for p in changed.passed:  # why the option before let go (its commitment failed ...)
+            if p.name == changed.previous and changed.previous != changed.chosen:
+                reason += f"; {p.name}: {p.reason}"
+        m["reason"] = reason
+        if changed.previous:
+            m["previous"] = changed.previous
+        m["path"] = list(trace.path)
+    return m
+
+
+@dataclass(frozen=True)
+class Switch:
+    """A change of the behaviour in control, as the log's decision records tell it."""
+
+    t: float
+    """Record time (controller monotonic s)."""
+    frame_seq: int
+    leaf: str
+    previous: str | None
+    """The leaf in control before (None at the first decision or after a reset)."""
+    event: str
+    """``switched``, ``started`` or ``none`` (the arbitrator that changed: ``node``)."""
+    node: str
+    reason: str
+
+
+def switches(records: Iterable[dict[str, Any]]) -> list[Switch]:
+    """Every switch in ``records`` (a log's, in order): a decision whose event is not ``kept``
+    or whose leaf differs from the one before. A ``reset`` record starts afresh (the next
+    decision's ``previous`` is None)."""
+    out: list[Switch] = []
+    prev: str | None = None
+    for rec in records:
+        kind = rec.get("k")
+        if kind == "reset":
+            prev = None
+            continue
+        m = rec.get("m")
+        if kind != "decision" or not isinstance(m, dict):
+            continue
+        leaf = str(m.get("leaf", ""))
+        event = str(m.get("event", "kept"))
+        if event != "kept" or leaf != prev:
+            t = rec.get("t")
+            out.append(
+                Switch(
+                    float(t) if isinstance(t, int | float) else float("nan"),
+                    int(m.get("frame_seq", -1)),
+                    leaf,
+                    prev,
+                    event if event != "kept" else "switched",
+                    str(m.get("node", "")),
+                    str(m.get("reason", "")),
+                )
+            )
+        prev = leaf
+    return out
