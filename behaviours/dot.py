@@ -25,14 +25,47 @@ def _quote(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
 
 
+def _arg_docs(cls: type) -> list[tuple[str, str]]:
+    """(parameter, its description) from the ``Args:`` section of a class docstring."""
+    doc = inspect.getdoc(cls) or ""
+    if "Args:" not in doc:
+        return []
+    out: list[tuple[str, str]] = []
+    for line in doc.split("Args:", 1)[1].splitlines():
+        m = re.match(r"^    (\w+):\s*(.*)$", line)
+        if m:
+            out.append((m.group(1), m.group(2).strip()))
+        elif line.startswith("        ") and out:
+            out[-1] = (out[-1][0], out[-1][1] + " " + line.strip())
+        elif line.strip() and not line.startswith(" "):
+            break
+    return out
+
+
+def _part(desc: str) -> str | None:
+    d = desc.lower()
+    if "(commitment)" in d or "commit" in d or "keep" in d or "release" in d.split(" ")[0]:
+        return "commitment"
+    if "(invocation)" in d or "invocable" in d:
+        return "invocation"
+    return None
+
+
 def _tagged_params(b: Behaviour) -> dict[str, list[str]]:
-    """Parameters the class docstring marks ``(invocation)`` or ``(commitment)``."""
-    doc = inspect.getdoc(type(b)) or ""
+    """Parameters the class docstring says belong to the invocation or the commitment test
+    (said so, or continuing the sentence of one that does: ``...``)."""
+    docs = _arg_docs(type(b))
+    parts = [_part(d) for _, d in docs]
+    for i, (_, d) in enumerate(docs):  # "... and ..." continues the sentence before
+        if parts[i] is None and d.startswith("...") and i > 0:
+            parts[i] = parts[i - 1]
+    for i in range(len(docs) - 2, -1, -1):  # "... " at the end continues into the next
+        if parts[i] is None and docs[i][1].endswith("...") and docs[i + 1][1].startswith("..."):
+            parts[i] = parts[i + 1]
     out: dict[str, list[str]] = {"invocation": [], "commitment": []}
     params = b.parameters()
-    for m in re.finditer(r"^\s*(\w+):.*\((invocation|commitment)\)\s*$", doc, re.M):
-        name, part = m.group(1), m.group(2)
-        if name in params:
+    for (name, _), part in zip(docs, parts, strict=True):
+        if part is not None and name in params:
             out[part].append(f"{name}={_fmt(params[name])}")
     return out
 
@@ -46,7 +79,7 @@ def _contract(b: Behaviour) -> list[str]:
         if tagged[part]:
             lines.append(f"{word}: {', '.join(tagged[part])}")
     if not lines:
-        summary = (inspect.getdoc(type(b)) or "").split("\n", 1)[0].strip()
+        summary = (inspect.getdoc(type(b)) or "").split("\n", 1)[0].strip().replace("``", "")
         if summary:
             lines.append(summary)
     return lines

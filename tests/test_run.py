@@ -7,6 +7,7 @@ Every child process is stopped in teardown; every wait is bounded.
 """
 
 import contextlib
+import csv
 import io
 import json
 import math
@@ -128,10 +129,39 @@ def test_normal_end_stops_the_robot_and_the_simulator(lockstep_run):
 
 def test_pictures_are_written(lockstep_run):
     d, _, pics, _ = lockstep_run
-    assert set(d["pictures"]) == {"trajectories", "timing"}
+    assert set(d["pictures"]) == {"trajectories", "timing", "episodes"}
     for name in ("trajectories.png", "timing.png"):
         data = (pics / name).read_bytes()
         assert data[:8] == PNG and len(data) > 5000
+
+
+def test_episodes_csv_has_a_row_per_episode_beside_the_pictures(lockstep_run):
+    d, _, pics, _ = lockstep_run
+    with open(pics / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    res = d["episode_results"]
+    assert [int(r["episode"]) for r in rows] == list(range(1, len(res) + 1))
+    assert [r["outcome"] for r in rows] == [e["outcome"] for e in res]
+    assert [float(r["time"]) for r in rows] == pytest.approx([e["time"] for e in res])
+    assert [int(r["switches"]) for r in rows] == [e["switches"] for e in res]
+    assert {r["case_seed"] for r in rows} == {str(d["seed"])}
+    assert [int(r["case_index"]) for r in rows] == [e["index"] for e in res]
+    for r, e in zip(rows, res, strict=True):
+        top = max(e["usage"], key=e["usage"].get)
+        assert r["in_control_most"] == top
+        assert float(r[f"share.{top}"]) == pytest.approx(e["usage"][top] / e["ticks"])
+
+
+def test_the_log_records_the_behaviour_in_control_each_cycle(lockstep_run):
+    _, log, _, _ = lockstep_run
+    records = read_log(log).records
+    cmds = [r["m"] for r in records if r["k"] == "cmd"]
+    answered = [m["frame_seq"] for m in cmds if m["frame_seq"] >= 0]
+    decisions = [r["m"] for r in records if r["k"] == "decision"]
+    assert [m["frame_seq"] for m in decisions] == answered
+    assert {m["leaf"] for m in decisions} >= {"learned"}
+    started = [m for m in decisions if m["event"] != "kept"]
+    assert started and all(m["reason"] and m["path"][-1] == m["leaf"] for m in started)
 
 
 def test_recorded_run_replays_without_differences(lockstep_run, capsys):

@@ -131,7 +131,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--out",
         default="tribots-run",
         metavar="DIR",
-        help="pictures go here (default: tribots-run)",
+        help="pictures and episodes.csv go here (default: tribots-run)",
     )
     g.add_argument("--no-plots", action="store_true", help="write no pictures")
 

@@ -409,6 +409,10 @@ def _pictures(o: RunOptions, data: dict, hook: Any, stats: CycleStats) -> dict[s
         res = [{"index": 0, "label": "free run", "outcome": "", "time": math.nan,
                 "usage": dict(e.usage), "_names": e.names}]  # fmt: skip
         tracks = [np.asarray(e.track, dtype=float).reshape(-1, 5)]
+    if isinstance(hook, ScenarioHook) and res:
+        from tribots.evaluation.episodes_csv import write_episodes_csv
+
+        files["episodes"] = str(write_episodes_csv(res, out / "episodes.csv", hook.starts))
     if res:
         title = f"tribots run: {data.get('controller', '')}, {data['preset']}"
         source = "true positions" if hook.truth_seen else "world-model estimates"

@@ -1,7 +1,8 @@
 """``tribots log export LOG --csv DIR``: one CSV table per record kind of a link log.
 
-Each row is one record: ``t`` (the record's time, controller monotonic seconds), then the
-message's fields, nested ones dotted (``robot_pose.0``, ``episode.outcome``). A field missing
+Each row is one record: ``log_t`` (the record's time, controller monotonic seconds), then the
+message's fields (a message's own ``t`` is the sender's clock), nested ones dotted
+(``robot_pose.0``, ``episode.outcome``). A field missing
 from a row (a ball not seen: ``ball`` instead of ``ball.0 .. ball.3``) is an empty cell.
 """
 
@@ -21,7 +22,7 @@ def rows_by_kind(log: Log) -> dict[str, list[dict[str, object]]]:
     out: dict[str, list[dict[str, object]]] = defaultdict(list)
     for rec in log.records:
         m = rec.get("m")
-        row: dict[str, object] = {"t": rec.get("t")}
+        row: dict[str, object] = {"log_t": rec.get("t")}
         flatten(m if isinstance(m, dict) else {"value": m}, "", row)
         out[str(rec.get("k"))].append(row)
     return dict(out)

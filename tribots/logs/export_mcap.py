@@ -83,10 +83,8 @@ def json_schema(name: str, messages: list[dict[str, Any]]) -> dict[str, Any]:
 
 def log_time_ns(log: Log) -> Any:
     """Record time (s) -> MCAP ``log_time`` (ns since the Unix epoch), see the module."""
-    t0 = next(
-        (r["t"] for r in log.records if isinstance(r.get("t"), int | float) and math.isfinite(r["t"])),
-        0.0,
-    )
+    times = (r.get("t") for r in log.records)
+    t0 = next((t for t in times if isinstance(t, int | float) and math.isfinite(t)), 0.0)
     wall = log.header.get("t_wall")
     wall = float(wall) if isinstance(wall, int | float) and math.isfinite(wall) else 0.0
 
@@ -118,9 +116,7 @@ def export_mcap(log: Log, path: str | os.PathLike) -> dict[str, int]:
             sid = w.register_schema(
                 name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
             )
-            channels[name] = w.register_channel(
-                topic=name, message_encoding="json", schema_id=sid
-            )
+            channels[name] = w.register_channel(topic=name, message_encoding="json", schema_id=sid)
         seqs: dict[str, int] = defaultdict(int)
         merged = sorted(
             ((t, name, m) for name, items in by_topic.items() for t, m in items),

@@ -86,7 +86,9 @@ class LogInfo:
         out = [
             f"log        {self.path}",
             f"duration   {self.duration_s:.2f} s, {self.records} records "
-            + "(" + ", ".join(f"{n} {kind}" for kind, n in sorted(k.items())) + ")",
+            + "("
+            + ", ".join(f"{n} {kind}" for kind, n in sorted(k.items()))
+            + ")",
             f"controller {self.controller or '(not named)'}",
             f"tree       {self.tree or '(not named)'}",
         ]
@@ -108,7 +110,8 @@ class LogInfo:
             first = ", ".join(f"{s:.2f} s ({g * 1e3:.0f} ms)" for s, g in self.gap_times_s[:5])
             out.append(
                 f"gaps       {self.gaps} over {GAP_S * 1e3:.0f} ms; largest "
-                f"{self.largest_gap_s * 1e3:.0f} ms at {self.largest_gap_at_s:.2f} s; first: {first}"
+                f"{self.largest_gap_s * 1e3:.0f} ms at {self.largest_gap_at_s:.2f} s; "
+                f"first: {first}"
             )
         else:
             out.append(f"gaps       none over {GAP_S * 1e3:.0f} ms")
