@@ -26,6 +26,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="largest difference that counts as equal (0)",
     )
     p.add_argument(
+        "--serve",
+        metavar="ENDPOINT",
+        help="instead: play the robot side of the log at ENDPOINT (bound, loopback unless "
+        "--allow-remote) into a live controller, as ros2 bag play does (tribots/logs/serve.py)",
+    )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --serve: send each frame at its logged time (default: one per command)",
+    )
+    p.add_argument("--allow-remote", action="store_true", help="with --serve: bind beyond loopback")
+    p.add_argument(
         "--show",
         type=bounded(int, 0, 10**6),
         default=20,
@@ -34,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.serve:
+        from tribots.logs.serve_cli import run_serve
+
+        return run_serve(args)
+    if args.realtime:
+        raise UsageError("--realtime goes with --serve ENDPOINT")
     from drivers.factories import load_factory
     from drivers.record import LogError, read_log
     from drivers.replay import replay
