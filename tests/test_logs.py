@@ -10,6 +10,7 @@ from drivers.record import read_log
 from tribots.cli import main
 from tribots.logs.decision import switches
 from tribots.logs.info import log_info
+from tribots.logs.timeline import decision_times, segments
 
 
 def call(capsys, *argv: str) -> tuple[int, str, str]:
@@ -175,6 +176,15 @@ def test_timeline_draws_the_switches_the_log_records(written, tmp_path, capsys):
     sw = switches(read_log(written.path).records)
     assert [(s.frame_seq, s.leaf, s.reason) for s in sw] == written.switches
     assert [s.previous for s in sw] == [None, "stop", None, "stop"]  # a reset starts afresh
+
+
+def test_timeline_time_is_the_robots_clock_with_episodes_end_to_end(written):
+    log = read_log(written.path)
+    xs = decision_times(log)  # each episode's frames run 0, 0.04, ... on the robot's clock
+    assert xs == pytest.approx([0.04 * k for k in range(written.kinds["decision"])])
+    segs, sw, starts, _ = segments(log)
+    assert [leaf for *_, leaf in segs] == [leaf for _, leaf, _ in written.switches]
+    assert starts == pytest.approx([0.0, xs[12]])  # the first decision after each reset
 
 
 def test_timeline_of_a_log_without_decisions_says_so(tmp_path, capsys):

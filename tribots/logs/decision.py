@@ -55,6 +55,8 @@ class Switch:
     """``switched``, ``started`` or ``none`` (the arbitrator that changed: ``node``)."""
     node: str
     reason: str
+    decision: int = -1
+    """Its place among the log's decision records (0 = the first)."""
 
 
 def switches(records: Iterable[dict[str, Any]]) -> list[Switch]:
@@ -63,6 +65,7 @@ def switches(records: Iterable[dict[str, Any]]) -> list[Switch]:
     decision's ``previous`` is None)."""
     out: list[Switch] = []
     prev: str | None = None
+    n = -1
     for rec in records:
         kind = rec.get("k")
         if kind == "reset":
@@ -71,6 +74,7 @@ def switches(records: Iterable[dict[str, Any]]) -> list[Switch]:
         m = rec.get("m")
         if kind != "decision" or not isinstance(m, dict):
             continue
+        n += 1
         leaf = str(m.get("leaf", ""))
         event = str(m.get("event", "kept"))
         if event != "kept" or leaf != prev:
@@ -84,6 +88,7 @@ def switches(records: Iterable[dict[str, Any]]) -> list[Switch]:
                     event if event != "kept" else "switched",
                     str(m.get("node", "")),
                     str(m.get("reason", "")),
+                    n,
                 )
             )
         prev = leaf
