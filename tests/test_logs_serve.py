@@ -6,7 +6,7 @@ import pytest
 from logs_support import write_log
 
 from drivers.client import Driver
-from drivers.record import read_log
+from drivers.record import Recorder, read_log
 from tribots.cli import main
 from tribots.core.types import DriveCommand
 from tribots.logs.serve import log_bridge, serve
@@ -67,3 +67,15 @@ def test_serve_a_file_that_is_not_a_log_is_one_line(tmp_path, capsys):
     assert out == "" and err.count("\n") == 1 and "not a tribots log" in err
     assert main(["replay", str(bad), "--realtime"]) == 2
     assert "--serve" in capsys.readouterr().err
+
+
+def test_serve_a_log_without_a_welcome_or_a_bad_endpoint_is_one_line(tmp_path, capsys):
+    empty = tmp_path / "empty.log"
+    Recorder(empty, {}).close()  # a header and nothing else
+    assert main(["replay", str(empty), "--serve", "tcp://127.0.0.1:*"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(empty) in err and "no welcome" in err
+    w = write_log(tmp_path / "run.log", frames_per_episode=3)
+    assert main(["replay", str(w.path), "--serve", "tcp://0.0.0.0:5999"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--serve" in err and "loopback" in err

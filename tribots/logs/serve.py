@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers import protocol as P
-from drivers.record import Log
+from drivers.record import Log, LogError
 from drivers.robot.backends import Reading, ResetUnsupported
 from drivers.robot.bridge import Bridge
 from tribots.core.types import DriveCommand
@@ -37,10 +37,13 @@ class LogBackend:
     def __init__(self, log: Log, realtime: bool = False) -> None:
         welcome = next((r for r in log.records if r.get("k") == "welcome"), None)
         if welcome is None:
-            raise ValueError("the log holds no welcome (nothing to answer a hello with)")
-        w = P.from_wire(welcome["m"], version=welcome["m"].get("v", P.PROTOCOL_VERSION))
+            raise LogError("the log holds no welcome (nothing to answer a hello with)")
+        try:
+            w = P.from_wire(welcome["m"], version=welcome["m"].get("v", P.PROTOCOL_VERSION))
+        except (P.BadMessage, AttributeError, TypeError):
+            w = None
         if not isinstance(w, P.Welcome):
-            raise ValueError("the log's welcome record holds no welcome")
+            raise LogError("the log's welcome record holds no welcome")
         self.welcome = w
         self.name = w.name
         self.kind = w.kind
@@ -61,7 +64,7 @@ class LogBackend:
                 t = r.get("t")
                 self.frames.append((float(t) if isinstance(t, int | float) else math.nan, f))
         if not self.frames:
-            raise ValueError("the log holds no frames")
+            raise LogError("the log holds no frames")
         self.realtime = realtime
         self.next = 0
         """Index of the next frame to send."""

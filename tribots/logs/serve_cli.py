@@ -18,8 +18,10 @@ def run_serve(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     try:
         bridge = log_bridge(log, args.serve, args.realtime, args.allow_remote)
-    except ValueError as e:
-        raise UsageError(f"{args.log}: {e}" if "log" in str(e) else f"--serve: {e}") from None
+    except LogError as e:
+        raise UsageError(f"{args.log}: {e}") from None
+    except ValueError as e:  # the endpoint
+        raise UsageError(f"--serve {args.serve}: {e}") from None
     try:
         bridge.open()
     except Exception as e:  # noqa: BLE001 - zmq's bind errors: one line, not a traceback
