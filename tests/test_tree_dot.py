@@ -2,6 +2,10 @@
 option, labelled with its priority."""
 
 import re
+import shutil
+import subprocess
+
+import pytest
 
 from behaviours.arbitrator import PriorityArbitrator
 from behaviours.config import load_config
@@ -52,3 +56,13 @@ def test_parameters_can_be_left_out_and_labels_are_quoted():
     assert nodes["n0"].startswith('a \\"b\\"\n[priority]')
     assert "closing_speed" not in nodes["n1"]
     assert "invocable: still_speed=0.1" in nodes["n1"]
+
+
+def test_graphviz_reads_it_when_it_is_installed(tmp_path):
+    dot = shutil.which("dot")
+    if dot is None:
+        pytest.skip("Graphviz (dot) is not installed")
+    text = tree_dot(load_config(None).build())
+    out = subprocess.run([dot, "-Tsvg"], input=text, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count('class="node"') == len(list(load_config(None).build().walk()))
