@@ -9,7 +9,9 @@ One cycle, in this order (``docs/protocol.md`` for the link, ``DESIGN.md`` for t
    (``controller.update``);
 3. **behaviours**: the root behaviour decides (``controller.decide``);
 4. **send**: the command to the robot (``link.send``), then the world model is told what was
-   sent (``controller.issued``, counted as world-model time).
+   sent (``controller.issued``, counted as world-model time); a link that records (a
+   ``Driver`` with a recorder) logs the cycle's decision (``link.note``, untimed:
+   ``tribots/logs/decision.py``).
 
 While the link is stale the behaviours do not run: a brake goes out once a cycle instead.
 A peer silent past ``silence_limit`` is *lost*: the loop says so once (``on_lost``), tells the
