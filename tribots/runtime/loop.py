@@ -9,7 +9,9 @@ One cycle, in this order (``docs/protocol.md`` for the link, ``DESIGN.md`` for t
    (``controller.update``);
 3. **behaviours**: the root behaviour decides (``controller.decide``);
 4. **send**: the command to the robot (``link.send``), then the world model is told what was
-   sent (``controller.issued``, counted as world-model time).
+   sent (``controller.issued``, counted as world-model time); a link that records (a
+   ``Driver`` with a recorder) logs the cycle's decision (``link.note``, untimed:
+   ``tribots/logs/decision.py``).
 
 While the link is stale the behaviours do not run: a brake goes out once a cycle instead.
 A peer silent past ``silence_limit`` is *lost*: the loop says so once (``on_lost``), tells the
@@ -43,6 +45,7 @@ from typing import Any, Protocol
 
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
+from tribots.logs.decision import decision_message
 from tribots.runtime.cycle_stats import CycleStats
 from tribots.runtime.deadlines import Deadlines
 from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
@@ -66,6 +69,12 @@ left before the next deadline."""
 
 class LinkError(RuntimeError):
     """The robot side stopped answering."""
+
+
+def ctl_trace(ctl: Any) -> Any:
+    """The decision trace of the controller's last tick, if it keeps one."""
+    ticker = getattr(ctl, "ticker", None)
+    return getattr(ticker, "trace", None)
 
 
 class Link(Protocol):
@@ -218,6 +227,9 @@ class ControlLoop:
         t5 = clock()
         c1 = self.cpu_clock()
         self.last_frame_seq = frame.sensor.seq
+        note = getattr(link, "note", None)
+        if note is not None:  # the decision into the log, if the link records one
+            note("decision", lambda: decision_message(ctl_trace(ctl), ctl.leaf, frame.sensor.seq))
         if self.hook is not None:
             self.hook.after_cycle(frame, world, cmd, ctl.leaf)
         if timed:
