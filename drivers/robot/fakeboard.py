@@ -5,9 +5,11 @@ the serial backend's tests and the fake-robot starter (``examples/fake_robot``).
 set-points at once) and applies its own timeout: when no set-point has come for ``T`` ms it
 stops the wheels. Its clock is injectable, so the timeout can be tested without waiting. It can
 be told to go silent, to send a garbage line before each reply, to flip a bit of its replies'
-checksums, or to be another device altogether. :class:`PtyBoard` runs one on the master side
-of ``os.openpty()`` in a thread; ``port`` is the slave's path, which pyserial opens like any
-serial device.
+checksums, or to be another device altogether; and it can play a miswired robot for
+``tribots robot check``: ``wheel_response`` is what it measures per unit of each wheel's
+set-point (-1 a reversed encoder, 0.7 a wrong gear ratio, 0 a dead motor). :class:`PtyBoard`
+runs one on the master side of ``os.openpty()`` in a thread; ``port`` is the slave's path,
+which pyserial opens like any serial device.
 """
 
 import os
@@ -36,13 +38,22 @@ Wheels = tuple[float, float, float]
 class FakeBoard:
     """The protocol and state of a board, without the port (``handle`` a line, ``tick``)."""
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.monotonic,
+        wheel_response: Wheels = (1.0, 1.0, 1.0),
+    ) -> None:
         self.clock = clock
+        self.wheel_response = wheel_response
+        """The measured speed (``R``) per unit of each wheel's set-point: 1 a healthy wheel.
+        The wheels' state (``speeds``, what the fake robot's world moves by) is the set-point."""
         self._mode = "normal"
         self.speeds: Wheels = (0.0, 0.0, 0.0)
         self.timeout_s: float | None = None
         """The board's own timeout, once the host set it (None: never stops by itself)."""
         self.last_setpoint: float | None = None
+        self.last_drive: str | None = None
+        """The last request that set the wheels: ``S ...`` (its speeds) or ``X``."""
         self.counts: Counter[str] = Counter()
         self._lock = threading.Lock()
 
@@ -98,13 +109,16 @@ class FakeBoard:
             except LineError as e:
                 return f"ERR {e}"[:60]
             self.speeds = w
+            self.last_drive = " ".join(f)
             self.last_setpoint = self.clock()
             self.counts["setpoints"] += 1
             return "OK"
         if tag == "R" and not args:
-            return "W " + " ".join(f"{s:.3f}" for s in self.speeds)
+            measured = (s * k for s, k in zip(self.speeds, self.wheel_response, strict=True))
+            return "W " + " ".join(f"{m + 0.0:.3f}" for m in measured)
         if tag == "X" and not args:
             self.speeds = (0.0, 0.0, 0.0)
+            self.last_drive = "X"
             self.counts["stops"] += 1
             return "OK"
         if tag == "T" and len(args) == 1 and args[0].isdigit():

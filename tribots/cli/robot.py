@@ -1,12 +1,24 @@
 """``tribots robot show FILE``: what a robot description (``robot.toml``) means: the wheel layout,
 the kinematics matrix and its inverse, the limits and what the wheels allow, the delays, the
-watchdog and the motor board."""
+watchdog and the motor board. ``tribots robot check --robot FILE``: the guided check of the
+robot on blocks (:mod:`drivers.robot.check`; this module only wires it to the board and the
+terminal)."""
 
 import argparse
+import contextlib
+import json
 import math
+import signal
+import sys
+from collections.abc import Callable, Iterator
 from typing import Any
 
-from tribots.cli.common import UsageError, add_command, emit
+from tribots.cli.common import UsageError, add_command, bounded, emit
+from tribots.core.report import finite
+
+ON_BLOCKS_FLAG = "--yes-the-robot-is-on-blocks"
+CHECK_SECONDS_RANGE = (0.1, 10.0)
+CHECK_SPEED_RANGE = (0.1, 1000.0)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +37,43 @@ def register(sub: argparse._SubParsersAction) -> None:
         show,
     )
     s.add_argument("file", metavar="FILE", help="the robot file (robot.toml)")
+    c = add_command(
+        rs,
+        "check",
+        "the guided check of a robot on blocks: each wheel in turn, then a slow forward, "
+        "sideways and turn on the spot, each wheel's measured speed and the odometry judged "
+        "for sign and scale; exit 0 all ok, 1 a check failed, 2 refused or no board",
+        check,
+    )
+    c.add_argument("--robot", required=True, metavar="FILE", help="the robot file (robot.toml)")
+    c.add_argument(
+        ON_BLOCKS_FLAG,
+        dest="on_blocks",
+        action="store_true",
+        help="confirm that the robot is on blocks with its wheels free (without it the check "
+        "asks on a terminal, and refuses otherwise)",
+    )
+    c.add_argument(
+        "--speed",
+        type=bounded(float, *CHECK_SPEED_RANGE),
+        default=None,
+        metavar="RAD_S",
+        help="the fastest wheel's speed in each step (default 2 rad/s, at most the file's "
+        "wheels.speed_max_rad_s)",
+    )
+    c.add_argument(
+        "--seconds",
+        type=bounded(float, *CHECK_SECONDS_RANGE),
+        default=1.0,
+        metavar="S",
+        help="how long each step runs (default 1)",
+    )
+    c.add_argument(
+        "--port",
+        default=None,
+        help="the motor board's port instead of the file's [board] port (e.g. a fake board's "
+        "pty: python examples/fake_robot/board.py)",
+    )
 
 
 def describe(robot: Any) -> dict[str, Any]:
@@ -133,3 +182,126 @@ def show(args: argparse.Namespace) -> int:
     d = describe(robot)
     emit(args, d, show_text(d))
     return 0
+
+
+def _confirmed(args: argparse.Namespace) -> bool:
+    """The flag, or on a terminal a yes to the question (asked on stderr, so ``--json`` stays
+    one object)."""
+    if args.on_blocks:
+        return True
+    if not sys.stdin.isatty():
+        return False
+    sys.stderr.write("Is the robot on blocks, wheels free? [y/N] ")
+    sys.stderr.flush()
+    answer = sys.stdin.readline()
+    return answer.strip().lower() in ("y", "yes")
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt here, as Ctrl-C does, so the check's ``finally`` stops
+    the wheels before the process ends (main thread only; elsewhere nothing changes)."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+WATCH = {
+    "wheel": "it should push the robot counter-clockwise, seen from above; if it pushes "
+    "clockwise, flip wheels.signs[{i}] in the robot file",
+    "forward": "the wheels should push the robot forward (+x)",
+    "sideways": "the wheels should push the robot to its left (+y)",
+    "turn": "the wheels should turn the robot counter-clockwise on the spot (+omega)",
+}
+
+
+def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None) -> int:
+    """``tribots robot check``; ``open_board(connection)`` opens the board (tests)."""
+    from dataclasses import replace
+
+    from drivers.robot import check as chk
+    from drivers.robot.description import BoardConnection, RobotFileError, load_robot
+    from drivers.robot.serialboard import MotorBoardError, SerialMotorBoard
+
+    try:
+        robot = load_robot(args.robot)
+    except RobotFileError as e:
+        raise UsageError(str(e)) from None
+    conn = robot.board
+    if args.port is not None:
+        conn = BoardConnection(args.port) if conn is None else replace(conn, port=args.port)
+    if conn is None:
+        raise UsageError(f"{robot.source}: board: the check needs a [board] table (or --port)")
+    speed = (
+        min(chk.DEFAULT_WHEEL_SPEED, robot.wheel_speed_max) if args.speed is None else args.speed
+    )
+    if speed > robot.wheel_speed_max:
+        raise UsageError(
+            f"--speed {speed:g} rad/s is above the robot file's wheels.speed_max_rad_s "
+            f"({robot.wheel_speed_max:g})"
+        )
+    if not _confirmed(args):
+        raise UsageError(
+            f"refused: the robot must be on blocks with its wheels free; say so with "
+            f"{ON_BLOCKS_FLAG} (nothing was sent to the board)"
+        )
+    try:
+        board = (open_board or SerialMotorBoard.from_connection)(conn)
+    except MotorBoardError as e:
+        raise UsageError(str(e)) from None
+    text = not args.json
+
+    def on_step(step: Any) -> None:
+        if text:
+            key = "wheel" if step.wheel is not None else step.name
+            print(f"{step.name} running: {WATCH[key].format(i=step.wheel)}", flush=True)
+
+    def on_verdict(v: Any) -> None:
+        if text:
+            print(v.line(), flush=True)
+
+    try:
+        with _sigterm_interrupts():
+            board.set_timeout(conn.stop_after_s)
+            result = chk.run_check(
+                board,
+                robot.kinematics,
+                wheel_speed=speed,
+                seconds=args.seconds,
+                on_step=on_step,
+                on_verdict=on_verdict,
+            )
+    finally:
+        close = getattr(board, "close", None)
+        if callable(close):
+            close()
+    data = {
+        "robot": robot.source,
+        "port": conn.port,
+        "wheel_speed_rad_s": speed,
+        "seconds": args.seconds,
+        "tolerances": {
+            "scale": list(chk.SCALE_OK),
+            "still_fraction": chk.STILL_FRACTION,
+            "off_axis_max": chk.OFF_AXIS_MAX,
+        },
+        "steps": [v.as_dict() for v in result.verdicts],
+        "stopped_wheels_rad_s": None if result.stopped is None else list(result.stopped),
+        "ok": result.ok,
+        "summary": result.summary(),
+    }
+    if args.json:
+        print(json.dumps(finite(data), indent=2))
+    else:
+        print(result.summary())
+    return 0 if result.ok else 1
