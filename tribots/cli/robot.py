@@ -24,7 +24,8 @@ CHECK_SPEED_RANGE = (0.1, 1000.0)
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "robot",
-        help="the robot description file (robot.toml): show what it means",
+        help="the robot description file (robot.toml): show what it means; check the robot on "
+        "blocks",
         description="the robot description file (robot.toml; a commented example is "
         "examples/robot.toml)",
     )
