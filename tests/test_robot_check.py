@@ -351,3 +351,21 @@ def test_the_odometry_scale_just_inside_and_just_outside(ratio, ok):
     assert v.ok is ok and v.ratio == pytest.approx(ratio)
     if ratio < 0:
         assert v.problems[0].startswith("WRONG WAY")
+
+
+def test_a_late_reply_does_not_fail_a_step_but_a_board_that_stopped_answering_does():
+    good, lost = (2.0, 0.0, 0.0), (math.nan,) * 3
+    assert chk.mean_reading([good, lost, good, (4.0, 0.0, 0.0)]) == pytest.approx((8 / 3, 0, 0))
+    assert chk.mean_reading([good, lost]) == good  # half came back: enough
+    assert all(math.isnan(x) for x in chk.mean_reading([good, lost, lost]))
+    assert all(math.isnan(x) for x in chk.mean_reading([]))
+
+
+def test_the_set_point_is_sent_well_inside_the_boards_own_timeout(capsys, robot_file, fake_time):
+    assert chk.sample_interval(None) == chk.SAMPLE_S == chk.sample_interval(0.3)
+    assert chk.sample_interval(0.03) == pytest.approx(0.01)
+    robot_file.write_text(ROBOT_TOML.replace("stop_after_ms = 150.0", "stop_after_ms = 30.0")
+                          .replace('name = "on-blocks"', 'name = "on-blocks"\n[watchdog]\n'
+                                   'timeout_ms = 20.0'))  # fmt: skip
+    code, _, d = check_json(capsys, robot_file, (1.0, 1.0, 1.0))
+    assert code == 0 and d["sample_s"] == pytest.approx(0.01)

@@ -43,14 +43,25 @@ DEFAULT_WHEEL_SPEED = 2.0
 DEFAULT_SECONDS = 1.0
 """How long each step runs."""
 SAMPLE_S = 0.05
-"""The set-point is sent again and the wheel speeds read this often during a step: well inside
-any board timeout (the robot file's ``stop_after_ms`` is at least the watchdog's 10 ms...100 ms
-plus)."""
+"""The set-point is sent again and the wheel speeds read this often during a step, or a third
+of the board's own timeout where that is shorter (:func:`sample_interval`), so that the board
+never stops the wheels by itself mid-step."""
+MIN_FINITE_SHARE = 0.5
+"""A step's reading is unknown (NaN) unless at least this share of its settled readings came
+back: one late reply among ten does not fail a wheel, a board that stopped answering does."""
 SETTLE_FRACTION = 0.5
 """Only the readings of a step's last half count: the wheels need time to reach the speed."""
 STOP_S = 0.3
 """The wheels stand still this long between steps."""
 AXES = ("vx", "vy", "omega")
+
+
+def sample_interval(board_timeout_s: float | None) -> float:
+    """How often a step re-sends its set-point: :data:`SAMPLE_S`, or a third of the board's
+    own timeout where that is shorter."""
+    if board_timeout_s is None:
+        return SAMPLE_S
+    return min(SAMPLE_S, board_timeout_s / 3)
 
 
 @dataclass(frozen=True)
@@ -237,6 +248,7 @@ def run_check(
     *,
     wheel_speed: float = DEFAULT_WHEEL_SPEED,
     seconds: float = DEFAULT_SECONDS,
+    sample_s: float = SAMPLE_S,
     clock: Callable[[], float] | None = None,
     sleep: Callable[[float], None] | None = None,
     on_step: Callable[[Step], None] | None = None,
@@ -250,13 +262,15 @@ def run_check(
     sleep = sleep or time.sleep
     if not (math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"the check's step length must be a positive number, got {seconds!r}")
+    if not (math.isfinite(sample_s) and 0 < sample_s <= seconds):
+        raise ValueError(f"the sample interval must be in (0, {seconds:g}] s, got {sample_s!r}")
     steps = plan(kin, wheel_speed)
     result = CheckResult([], len(steps))
     try:
         for step in steps:
             if on_step is not None:
                 on_step(step)
-            measured = _drive(board, step.setpoints, seconds, clock, sleep)
+            measured = _drive(board, step.setpoints, seconds, sample_s, clock, sleep)
             board.stop()
             if step.wheel is not None:
                 v = judge_wheel(step, measured)
@@ -267,40 +281,62 @@ def run_check(
                 on_verdict(v)
             _wait(STOP_S, clock, sleep)
     finally:
-        board.stop()
+        _stop(board)
     result.stopped = board.wheel_speeds()
     return result
+
+
+def _stop(board: MotorBoard) -> None:
+    """Stop the wheels; a second Ctrl-C during the stop sends it again before it ends the
+    check."""
+    try:
+        board.stop()
+    except KeyboardInterrupt:
+        board.stop()
+        raise
 
 
 def _drive(
     board: MotorBoard,
     setpoints: Wheels,
     seconds: float,
+    sample_s: float,
     clock: Callable[[], float],
     sleep: Callable[[float], None],
 ) -> Wheels:
-    """Hold ``setpoints`` for ``seconds``; the mean of the readings in its settled part (NaN
-    for a wheel if any of those readings was unknown, or none was taken)."""
+    """Hold ``setpoints`` for ``seconds``; the mean of the readings in its settled part that
+    came back (NaN if fewer than :data:`MIN_FINITE_SHARE` of them did)."""
     start = clock()
     settled = start + SETTLE_FRACTION * seconds
     readings: list[Wheels] = []
-    for t in _ticks(start, seconds, clock, sleep):
+    for t in _ticks(start, seconds, sample_s, clock, sleep):
         board.set_wheel_speeds(setpoints)
         w = board.wheel_speeds()
         if t >= settled:
             readings.append(w)
-    if not readings:
+    return mean_reading(readings)
+
+
+def mean_reading(readings: list[Wheels]) -> Wheels:
+    """The mean of the readings that came back (all three finite); NaN if fewer than
+    :data:`MIN_FINITE_SHARE` of them did."""
+    known = [r for r in readings if all(math.isfinite(x) for x in r)]
+    if not known or len(known) < MIN_FINITE_SHARE * len(readings):
         return (math.nan, math.nan, math.nan)
-    n = len(readings)
-    mean = [sum(r[j] for r in readings) / n for j in range(3)]
+    n = len(known)
+    mean = [sum(r[j] for r in known) / n for j in range(3)]
     return (mean[0], mean[1], mean[2])
 
 
 def _ticks(
-    start: float, seconds: float, clock: Callable[[], float], sleep: Callable[[float], None]
+    start: float,
+    seconds: float,
+    sample_s: float,
+    clock: Callable[[], float],
+    sleep: Callable[[float], None],
 ) -> Iterator[float]:
-    """The times of the sampling ticks from ``start`` for ``seconds``, one each
-    :data:`SAMPLE_S`, the last at the end (so even a short step has a settled reading)."""
+    """The times of the sampling ticks from ``start`` for ``seconds``, one each ``sample_s``,
+    the last at the end (so even a short step has a settled reading)."""
     end = start + seconds
     k = 0
     while True:
@@ -309,7 +345,7 @@ def _ticks(
         if now >= end:
             return
         k += 1
-        target = min(start + k * SAMPLE_S, end)
+        target = min(start + k * sample_s, end)
         if target > now:
             sleep(target - now)
 

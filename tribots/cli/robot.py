@@ -279,6 +279,7 @@ def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None
                 robot.kinematics,
                 wheel_speed=speed,
                 seconds=args.seconds,
+                sample_s=chk.sample_interval(conn.stop_after_s),
                 on_step=on_step,
                 on_verdict=on_verdict,
             )
@@ -291,6 +292,7 @@ def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None
         "port": conn.port,
         "wheel_speed_rad_s": speed,
         "seconds": args.seconds,
+        "sample_s": chk.sample_interval(conn.stop_after_s),
         "tolerances": {
             "scale": list(chk.SCALE_OK),
             "still_fraction": chk.STILL_FRACTION,
