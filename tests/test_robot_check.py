@@ -323,7 +323,8 @@ def test_another_wheel_is_still_up_to_the_still_fraction():
 
 
 def test_no_reading_is_a_failure_not_a_verdict():
-    assert judge_wheel(WHEEL1, (math.nan,) * 3).problems[0].startswith("NO READING")
+    v = judge_wheel(WHEEL1, (math.nan,) * 3)
+    assert v.problems[0].startswith("NO READING") and "measured unknown: NO READING" in v.line()
     assert judge_body(plan(KIN, 2.0)[3], (math.nan,) * 3, KIN).problems[0].startswith("NO READ")
 
 

@@ -98,10 +98,9 @@ class Verdict:
         s = self.step
         if s.wheel is not None:
             i = s.wheel
-            head = (
-                f"{s.name}: commanded {s.setpoints[i]:+.2f} rad/s, measured "
-                f"{self.measured[i]:+.2f} rad/s"
-            )
+            m = self.measured[i]
+            got = f"{m:+.2f} rad/s" if math.isfinite(m) else "unknown"
+            head = f"{s.name}: commanded {s.setpoints[i]:+.2f} rad/s, measured {got}"
         else:
             assert s.body is not None and s.axis is not None
             unit = "rad/s" if s.axis == 2 else "m/s"
@@ -171,7 +170,8 @@ def judge_wheel(step: Step, measured: Wheels) -> Verdict:
     elif ratio < 0:
         problems.append(
             "WRONG SIGN (the board reports the wheel turning against its set-point: swap the "
-            "encoder's A and B or set the channel's direction in the board; wheels.signs "
+            "encoder's A and B (or the motor's leads) or set the channel's direction in the "
+            "board; wheels.signs "
             "cannot fix this, it flips set-point and reading together)"
         )
     elif not SCALE_OK[0] <= ratio <= SCALE_OK[1]:

@@ -10,7 +10,7 @@ import json
 import math
 import signal
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 from tribots.cli.common import UsageError, add_command, bounded, emit
@@ -218,16 +218,21 @@ def _sigterm_interrupts() -> Iterator[None]:
 
 
 WATCH = {
-    "wheel": "it should push the robot counter-clockwise, seen from above; if it pushes "
-    "clockwise, flip wheels.signs[{i}] in the robot file",
-    "forward": "the wheels should push the robot forward (+x)",
-    "sideways": "the wheels should push the robot to its left (+y)",
-    "turn": "the wheels should turn the robot counter-clockwise on the spot (+omega)",
+    "wheel": "seen from above, the top of the wheel should move counter-clockwise around the "
+    "robot (on the floor it would turn the robot counter-clockwise); if it moves clockwise, "
+    "flip wheels.signs[{i}] in the robot file",
+    "forward": "on the floor the robot would drive forward (+x)",
+    "sideways": "on the floor the robot would drive to its left (+y)",
+    "turn": "on the floor the robot would turn counter-clockwise on the spot (+omega)",
 }
+"""What the person at the robot should see while a step runs: the one thing the board's
+readings cannot tell (a motor mounted the other way round turns its encoder the other way
+too)."""
 
 
-def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None) -> int:
-    """``tribots robot check``; ``open_board(connection)`` opens the board (tests)."""
+def check(args: argparse.Namespace) -> int:
+    """``tribots robot check``: load the file, confirm, open the board, run
+    :func:`drivers.robot.check.run_check` and print its verdicts."""
     from dataclasses import replace
 
     from drivers.robot import check as chk
@@ -257,7 +262,7 @@ def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None
             f"{ON_BLOCKS_FLAG} (nothing was sent to the board)"
         )
     try:
-        board = (open_board or SerialMotorBoard.from_connection)(conn)
+        board = SerialMotorBoard.from_connection(conn)
     except MotorBoardError as e:
         raise UsageError(str(e)) from None
     text = not args.json
@@ -284,9 +289,7 @@ def check(args: argparse.Namespace, open_board: Callable[..., Any] | None = None
                 on_verdict=on_verdict,
             )
     finally:
-        close = getattr(board, "close", None)
-        if callable(close):
-            close()
+        board.close()
     data = {
         "robot": robot.source,
         "port": conn.port,
