@@ -370,3 +370,17 @@ def test_the_set_point_is_sent_well_inside_the_boards_own_timeout(capsys, robot_
                                    'timeout_ms = 20.0'))  # fmt: skip
     code, _, d = check_json(capsys, robot_file, (1.0, 1.0, 1.0))
     assert code == 0 and d["sample_s"] == pytest.approx(0.01)
+
+
+def test_the_standalone_fake_board_takes_a_wheel_response(monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    import argparse
+
+    from examples.fake_robot.board import wheel_response
+
+    assert wheel_response("1,-1,0.7") == (1.0, -1.0, 0.7)
+    for bad in ("1,2", "a,b,c", ""):
+        with pytest.raises(argparse.ArgumentTypeError, match="three numbers"):
+            wheel_response(bad)
