@@ -98,8 +98,8 @@ def check_bind_endpoint(endpoint: str, allow_remote: bool = False) -> str:
     if not allow_remote and not is_loopback(endpoint):
         raise ValueError(
             f"endpoint {endpoint!r} is not a loopback address; binding it would expose the "
-            "robot to the network: use tcp://127.0.0.1:PORT, or pass --allow-remote "
-            "(with --curve)"
+            "robot to the network: use tcp://127.0.0.1:PORT, or pass --allow-remote (and "
+            "--curve where the command has it)"
         )
     return endpoint
 
