@@ -382,8 +382,9 @@ class Driver:
         self.recorder = recorder
 
     def note(self, kind: str, make: Callable[[], dict]) -> None:
-        """Log a record of the controller's own (a ``decision``, ``tribots/logs/decision.py``);
-        ``make`` builds it, called only if something is being logged."""
+        """Log a record of the controller's own (a ``decision``:
+        ``tribots/runtime/decision_record.py``); ``make`` builds it, called only if something
+        is being logged."""
         if self.recorder is not None or self._early is not None:
             self._record(kind, make())
 

@@ -23,6 +23,7 @@ UPPER = (
     "tribots.envs",
     "tribots.runtime",
     "tribots.evaluation",
+    "tribots.logs",
     "tribots.benchmarks",
 )
 PACKAGES = ("tribots.core", *MIDDLE, *UPPER, "tribots.cli")
@@ -39,6 +40,14 @@ ALLOWED: dict[str, set[str]] = {
         *MIDDLE,
         "tribots.learning",
         "tribots.runtime",
+    },
+    "tribots.logs": {
+        "tribots.logs",
+        "tribots.core",
+        *MIDDLE,
+        "tribots.learning",
+        "tribots.runtime",
+        "tribots.evaluation",
     },
     "tribots.benchmarks": set(PACKAGES) - {"tribots.cli"},
     "tribots.cli": set(PACKAGES),

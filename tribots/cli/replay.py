@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.serve:
-        from tribots.logs.serve_cli import run_serve
+        from tribots.cli.replay_serve import run_serve
 
         return run_serve(args)
     if args.realtime:

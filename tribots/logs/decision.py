@@ -7,38 +7,15 @@ One record per answered frame, written by the control loop when the link has a r
 On a change (``event`` ``switched``, ``started`` or ``none`` at some level of the tree) the
 record also holds ``reason`` and ``node`` (the arbitrator that changed its mind, the deepest
 one that did) and ``path`` (root to leaf), so that a timeline can say why each switch happened
-without the tree. Logs written before this record existed simply have none.
+without the tree. Logs written before this record existed simply have none. The record is
+written by :func:`tribots.runtime.decision_record.decision_message`; this module reads it.
 """
 
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Switch", "decision_message", "switches"]
-
-
-def decision_message(trace: Any, leaf: str, frame_seq: int) -> dict[str, Any]:
-    """The ``m`` of a decision record for a tick's ``trace`` (a :class:`behaviours.base.Trace`
-    or None) and its ``leaf``."""
-    m: dict[str, Any] = {"frame_seq": int(frame_seq), "leaf": str(leaf), "event": "kept"}
-    if trace is None:
-        return m
-    changed = None
-    for tr in trace.levels():
-        if tr.event != "kept":
-            changed = tr
-    if changed is not None:
-        m["event"] = changed.event
-        m["node"] = changed.node
-        reason = changed.reason
-        for p in changed.passed:  # why the option before let go (its commitment failed ...)
-            if p.name == changed.previous and changed.previous != changed.chosen:
-                reason += f"; {p.name}: {p.reason}"
-        m["reason"] = reason
-        if changed.previous:
-            m["previous"] = changed.previous
-        m["path"] = list(trace.path)
-    return m
+__all__ = ["Switch", "switches"]
 
 
 @dataclass(frozen=True)

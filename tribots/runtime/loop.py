@@ -11,7 +11,7 @@ One cycle, in this order (``docs/protocol.md`` for the link, ``DESIGN.md`` for t
 4. **send**: the command to the robot (``link.send``), then the world model is told what was
    sent (``controller.issued``, counted as world-model time); a link that records (a
    ``Driver`` with a recorder) logs the cycle's decision (``link.note``, untimed:
-   ``tribots/logs/decision.py``).
+   ``tribots/runtime/decision_record.py``).
 
 While the link is stale the behaviours do not run: a brake goes out once a cycle instead.
 A peer silent past ``silence_limit`` is *lost*: the loop says so once (``on_lost``), tells the
@@ -45,9 +45,9 @@ from typing import Any, Protocol
 
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
-from tribots.logs.decision import decision_message
 from tribots.runtime.cycle_stats import CycleStats
 from tribots.runtime.deadlines import Deadlines
+from tribots.runtime.decision_record import decision_message
 from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
 
 __all__ = ["ControlLoop", "LinkError"]
