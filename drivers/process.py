@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -62,21 +63,31 @@ class Peer:
                 self._ready.put(line[len("serving on ") :].strip())
         self._ready.put(None)  # the process closed its stderr: it ended
 
-    def wait_ready(self) -> str:
-        """The endpoint it serves, once it says so (within ``ready_timeout`` from now)."""
+    def wait_ready(self, meanwhile: Callable[[], None] | None = None) -> str:
+        """The endpoint it serves, once it says so (within ``ready_timeout`` from now).
+        ``meanwhile`` is called every 20 ms while waiting: a driver open in this process
+        keeps reading its link (unread, its queue fills and ZeroMQ drops the connection)."""
         if self.endpoint is None:
             try:
-                self.endpoint = self._wait_ready(self.ready_timeout)
+                self.endpoint = self._wait_ready(self.ready_timeout, meanwhile)
             except BaseException:
                 self.stop()
                 raise
         return self.endpoint
 
-    def _wait_ready(self, timeout: float) -> str:
-        try:
-            endpoint = self._ready.get(timeout=timeout)
-        except queue.Empty:
-            endpoint = None
+    def _wait_ready(self, timeout: float, meanwhile: Callable[[], None] | None = None) -> str:
+        end = time.monotonic() + timeout
+        endpoint = None
+        while True:
+            left = end - time.monotonic()
+            try:
+                endpoint = self._ready.get(timeout=max(0.0, min(left, 0.02 if meanwhile else left)))
+                break
+            except queue.Empty:
+                if left <= 0:
+                    break
+            if meanwhile is not None:
+                meanwhile()
         if endpoint is None:
             self.stop()
             raise RuntimeError(

@@ -91,11 +91,12 @@ def _measure(
     keys,
     samples: int,
     warmup: int,
-    floor: Callable[[bytes, bytes], Any],
+    floor: Callable[[bytes, bytes, Callable[[], None]], Any],
     server_pid: int,
 ) -> _Measured:
     """Round trips of the link, and those of the bare floor taking turns with them (``floor``
-    is given the first command's and frame's bytes and returns a context manager giving a
+    is given the first command's and frame's bytes and what to call while its echo starts (the
+    driver's reading), and returns a context manager giving a
     started :class:`~tribots.benchmarks.transport_floor.BareClient` and its echo's pid);
     the commands never answered (at most a few: a second welcome, to a hello repeated while
     the server was slow to answer the first, makes the driver skip the frame waiting; the
@@ -110,7 +111,18 @@ def _measure(
         if frame is None:
             raise RuntimeError(f"no frame from {endpoint}")
         cmd_bytes = P.encode(P.Command(1, step(frame.sensor), frame.sensor.seq, 1.0), d.version)
-        with floor(cmd_bytes, P.encode(frame, d.version)) as (client, echo_pid):
+        latest = [frame]
+
+        def keep_reading() -> None:
+            """The link read while the floor's echo starts (a second or more): a driver left
+            unread that long fills its queue, ZeroMQ's heartbeat drops the connection and
+            the first command goes out on a new one, answered ``hello_required``."""
+            f = d.poll(0.0)
+            if f is not None:
+                latest[0] = f
+
+        with floor(cmd_bytes, P.encode(frame, d.version), keep_reading) as (client, echo_pid):
+            frame = latest[0]
             server0, echo0 = process_cpu_s(server_pid), process_cpu_s(echo_pid)
             end = time.monotonic() + 120.0
             while len(rtts) < samples + warmup and time.monotonic() < end:
@@ -182,9 +194,12 @@ def bench_link(
                 extra += ["--max-seconds", "300"]
 
                 @contextmanager
-                def floor(cmd: bytes, frame: bytes, bare_ep=bare_ep, curve=curve, keys=keys):
-                    with Peer(echo_argv(bare_ep, len(frame), keydir if curve else "")) as echo:
-                        with BareClient(echo.endpoint, cmd, keys) as c:
+                def floor(
+                    cmd: bytes, frame: bytes, meanwhile, bare_ep=bare_ep, curve=curve, keys=keys
+                ):
+                    argv = echo_argv(bare_ep, len(frame), keydir if curve else "")
+                    with Peer(argv, wait=False) as echo:
+                        with BareClient(echo.wait_ready(meanwhile), cmd, keys) as c:
                             yield c, echo.proc.pid
 
                 with Peer(sim_serve_argv(ep, extra=extra)) as peer:
