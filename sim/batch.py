@@ -6,6 +6,7 @@ delays: a command takes effect ``command_delay_cycles`` later (zero acceleration
 first one does) and ``observe`` returns the state ``observation_delay_cycles`` old.
 """
 
+import math
 from collections import deque
 
 import numpy as np
@@ -16,17 +17,22 @@ from tribots.core.constants import CYCLE_STEPS, PHYSICS_DT
 from tribots.core.state import OUTCOME_NAMES, RUNNING, STATE_SIZE
 
 
+def _checked_states(initial_states: np.ndarray) -> np.ndarray:
+    """A copy of the initial states as float64 of shape (n, STATE_SIZE); ValueError if they
+    are of another shape or not all finite."""
+    states = np.array(initial_states, dtype=np.float64, copy=True)
+    if states.ndim != 2 or states.shape[1] != STATE_SIZE:
+        raise ValueError(f"initial states must have shape (n, {STATE_SIZE}), got {states.shape}")
+    if not np.all(np.isfinite(states)):
+        raise ValueError("initial states contain non-finite values")
+    return states
+
+
 class BatchSim:
     """N independent episodes of one preset, stepped together one control cycle at a time."""
 
     def __init__(self, preset: Preset, initial_states: np.ndarray) -> None:
-        states = np.array(initial_states, dtype=np.float64, copy=True)
-        if states.ndim != 2 or states.shape[1] != STATE_SIZE:
-            raise ValueError(
-                f"initial states must have shape (n, {STATE_SIZE}), got {states.shape}"
-            )
-        if not np.all(np.isfinite(states)):
-            raise ValueError("initial states contain non-finite values")
+        states = _checked_states(initial_states)
         self.preset = preset
         self.states = states
         n = states.shape[0]
@@ -101,47 +107,83 @@ class BatchSim:
 
 
 class Episode:
-    """One episode: a ``BatchSim`` of size one with scalar-friendly accessors."""
+    """One episode: what ``BatchSim`` does with N = 1, on the same kernel, without its per-call
+    arrays.
+
+    The simulator server steps one of these every cycle of the link, where BatchSim's shape
+    check, masks, copies and array of commands cost more than the 24 physics steps; here the
+    command is two floats written into a buffer kept for the episode, the delays are queues of
+    floats and rows, and ``advance_cycle`` runs on the one state row with the arguments
+    BatchSim gives it. The states are BatchSim's bit for bit (``tests/test_batch.py`` runs
+    both through whole episodes on every preset).
+    """
 
     def __init__(self, preset: Preset, initial_state: np.ndarray) -> None:
-        self._sim = BatchSim(preset, np.asarray(initial_state, dtype=np.float64).reshape(1, -1))
-
-    @property
-    def preset(self) -> Preset:
-        return self._sim.preset
+        self.preset = preset
+        self._states = _checked_states(np.asarray(initial_state, dtype=np.float64).reshape(1, -1))
+        self._row = self._states[0]
+        self._outcome = np.zeros(1, dtype=np.int8)
+        self._end_step = np.full(1, -1, dtype=np.int64)
+        self._acc = np.zeros((1, 2), dtype=np.float64)
+        self._running = 1
+        self.cycle = 0
+        """Control cycles run so far."""
+        self._history: deque[np.ndarray] = deque()
+        self._pending: deque[tuple[float, float]] = deque()
 
     @property
     def state(self) -> np.ndarray:
         """The true state now (a copy)."""
-        return self._sim.states[0].copy()
-
-    @property
-    def cycle(self) -> int:
-        return self._sim.cycle
+        return self._row.copy()
 
     @property
     def outcome(self) -> str:
         """``running``, ``intercept``, ``contact`` or ``timeout``."""
-        return OUTCOME_NAMES[int(self._sim.outcome[0])]
+        return OUTCOME_NAMES[int(self._outcome[0])] if self._running == 0 else "running"
 
     @property
     def done(self) -> bool:
-        return self._sim.done
+        return self._running == 0
 
     @property
     def time(self) -> float:
         """Time of the outcome (s), or the time simulated so far while running."""
-        if self.done:
-            return float(self._sim.end_time()[0])
-        return self._sim.cycle * CYCLE_STEPS * PHYSICS_DT
+        if self._running == 0:
+            return (int(self._end_step[0]) + 1) * PHYSICS_DT
+        return self.cycle * CYCLE_STEPS * PHYSICS_DT
 
     def observe(self) -> np.ndarray:
         """What a controller sees now (delayed on presets with an observation delay)."""
-        return self._sim.observe()[0].copy()
+        return (self._history[0] if self._history else self._row).copy()
 
     def step(self, ax: float, ay: float) -> str:
         """Issue one world-frame acceleration command and run one control cycle."""
-        if self.done:
+        if self._running == 0:
             raise RuntimeError(f"episode has ended ({self.outcome}); start a new one")
-        self._sim.step(np.array([[ax, ay]], dtype=np.float64))
+        ax, ay = float(ax), float(ay)
+        if not (math.isfinite(ax) and math.isfinite(ay)):
+            raise ValueError("commands for running episodes contain non-finite values")
+        preset = self.preset
+        delay = preset.command_delay_cycles
+        if delay:
+            pending = self._pending
+            pending.append((ax, ay))
+            ax, ay = pending.popleft() if len(pending) > delay else (0.0, 0.0)
+        acc = self._acc
+        acc[0, 0] = ax
+        acc[0, 1] = ay
+        if preset.observation_delay_cycles:
+            self._history.append(self._row.copy())
+            if len(self._history) > preset.observation_delay_cycles:
+                self._history.popleft()
+        self._running = advance_cycle(
+            self._states,
+            acc,
+            preset.v_max,
+            self._outcome,
+            self._end_step,
+            self.cycle * CYCLE_STEPS,
+            preset.max_steps,
+        )
+        self.cycle += 1
         return self.outcome

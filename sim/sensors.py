@@ -54,9 +54,10 @@ class SensorModel:
         seq = self._seq
         self._seq += 1
         self.last_outlier = False
-        rx, ry, h = float(row[RX]), float(row[RY]), float(row[HEADING])
-        vx, vy, w = float(row[RVX]), float(row[RVY]), float(row[OMEGA])
-        bx, by = float(row[BX]), float(row[BY])
+        v = row.tolist() if isinstance(row, np.ndarray) else row  # one call, not 8 scalars
+        rx, ry, h = float(v[RX]), float(v[RY]), float(v[HEADING])
+        vx, vy, w = float(v[RVX]), float(v[RVY]), float(v[OMEGA])
+        bx, by = float(v[BX]), float(v[BY])
         if not self.noisy:
             return SensorFrame(seq, t, (rx, ry, h), (vx, vy, w), (bx, by))
         n, rng = self.noise, self._rng

@@ -284,6 +284,46 @@ def test_batch_matches_single_episodes():
         assert ep.outcome == ("running", "intercept", "contact", "timeout")[sim.outcome[i]]
 
 
+@pytest.mark.parametrize("preset_name", sorted(PRESETS))
+@pytest.mark.parametrize("policy", ["chase", "random"])
+def test_episode_is_batchsim_bit_for_bit(preset_name, policy):
+    """Episode steps one row without BatchSim (the server's path): every cycle of every case,
+    its state, observation, cycle, outcome and time are BatchSim's exactly, with commands
+    past the acceleration limit (clipped by the kernel) and the integer and float32 kinds of
+    number a caller may pass."""
+    preset = PRESETS[preset_name]
+    init = make_cases(preset, 12, seed=23)
+    init[:4, BX] += 6.0  # some run to the time limit
+    sim = BatchSim(preset, init)
+    eps = [Episode(preset, s) for s in init]
+    rng = np.random.default_rng(7)
+    while not sim.done:
+        obs = sim.observe()
+        cmd = chase(obs) if policy == "chase" else rng.uniform(-6.0, 6.0, size=(len(eps), 2))
+        cmd[0] = np.round(cmd[0])
+        for i, ep in enumerate(eps):
+            assert ep.done == (sim.outcome[i] != RUNNING)
+            if ep.done:
+                continue
+            assert np.array_equal(ep.observe(), obs[i])
+            assert np.array_equal(ep.state, sim.states[i])
+            assert ep.cycle == sim.cycle
+            ax, ay = cmd[i]
+            if i == 0:
+                ax, ay = int(ax), int(ay)
+            elif i == 1:
+                ax, ay = np.float32(ax), np.float32(ay)
+                cmd[i] = (np.float64(ax), np.float64(ay))
+            ep.step(ax, ay)
+        sim.step(cmd)
+    names = ("running", "intercept", "contact", "timeout")
+    assert len(set(sim.outcome.tolist())) > 1
+    for i, ep in enumerate(eps):
+        assert np.array_equal(ep.state, sim.states[i])
+        assert ep.time == sim.end_time()[i]
+        assert ep.outcome == names[sim.outcome[i]]
+
+
 # ------------------------------------------------------------------------ bad input
 
 
