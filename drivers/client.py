@@ -246,8 +246,16 @@ class Driver:
 
     def poll(self, timeout: float = 0.0) -> P.Frame | None:
         """The newest frame not handed out before, waiting at most ``timeout`` seconds."""
-        deadline = self.clock() + max(0.0, timeout)
+        now = self.clock()
+        deadline = now + max(0.0, timeout)
         ready: bool | None = None  # whether a message waits: not known yet
+        if timeout > 0.0 and self._pending is None and self._poller is not None:
+            # Waiting anyway: the blocking poll says whether a message waits, as a zero one
+            # first would (in lockstep it never does: the frame is still on its way), for no
+            # longer than until the service is due.
+            wait = min(timeout, self._service_due(now) - now)
+            if wait > 0.0:
+                ready = bool(self._poller.poll(max(1, int(wait * 1000))))
         while True:
             if ready is not False:
                 self._drain(ready)
@@ -310,6 +318,9 @@ class Driver:
         d = P.unpack(data)
         msg = P.from_wire(d, accept=P.CONTROLLER_ACCEPTS, version=self.version)
         now = self.clock()
+        if type(msg) is P.Frame and self.welcome is not None:  # the message of every cycle
+            self._on_frame(msg, d, now)
+            return
         if isinstance(msg, P.Welcome):
             if msg.version not in P.SUPPORTED_VERSIONS:
                 raise P.BadMessage("version", f"welcome picks version {msg.version}")
@@ -349,13 +360,7 @@ class Driver:
             raise P.BadMessage("peer", f"a {type(msg).__name__.lower()} before the welcome")
         self._last_rx = now
         if isinstance(msg, P.Frame):
-            if msg.sensor.seq <= self._last_seq:
-                raise P.BadMessage("order", f"frame {msg.sensor.seq} after {self._last_seq}")
-            self._skip_pending()
-            self._pending = msg
-            self._pending_wire = d
-            self._last_seq = msg.sensor.seq
-            self.motors_stopped = msg.sensor.motors_stopped
+            self._on_frame(msg, d, now)
         elif isinstance(msg, P.Status):
             self.last_status = msg
             self.motors_stopped = msg.motors_stopped
@@ -370,6 +375,17 @@ class Driver:
             self._send(P.Pong(msg.seq, msg.t, self.drops.total))
         elif isinstance(msg, P.Pong):
             self.last_pong = msg
+
+    def _on_frame(self, msg: P.Frame, d: dict, now: float) -> None:
+        """A frame in session: the newest waits to be handed out; one out of order is bad."""
+        self._last_rx = now
+        if msg.sensor.seq <= self._last_seq:
+            raise P.BadMessage("order", f"frame {msg.sensor.seq} after {self._last_seq}")
+        self._skip_pending()
+        self._pending = msg
+        self._pending_wire = d
+        self._last_seq = msg.sensor.seq
+        self.motors_stopped = msg.sensor.motors_stopped
 
     def attach_recorder(self, recorder) -> None:
         """Log to ``recorder`` from now on, after everything kept since the driver opened
@@ -403,6 +419,13 @@ class Driver:
         self.counts["superseded"] += 1
         self._record("frame_skipped", self._pending_wire)
         self._pending = None
+
+    def _service_due(self, now: float) -> float:
+        """When :meth:`_service` next has something to do if nothing arrives: a hello while
+        stale, else the link going stale or a ping."""
+        if self.stale:
+            return self._last_hello + self.hello_interval
+        return min(self._last_rx + self.link_timeout, self._last_tx + self.heartbeat_s)
 
     def _service(self, now: float) -> None:
         """Hello while there is no fresh session, pings while idle, stale bookkeeping."""

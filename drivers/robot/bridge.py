@@ -317,7 +317,10 @@ class Bridge:
 
     def _drain(self) -> None:
         """Handle what has arrived, at most ``MAX_DRAIN`` messages. Whether another one waits
-        is asked of the poller: a refused receive (``zmq.Again``) costs twice a poll here."""
+        is asked of the poller: a refused receive (``zmq.Again``) costs twice a poll here.
+        After a command answered with its frame in lockstep it is not asked: the controller
+        waits for that frame, so nothing more is there but by chance, and the run loop's
+        poll, next, finds that at once."""
         assert self.sock is not None and self._poller is not None
         self._stranger_budget = STRANGER_BUDGET
         more = self._poller.poll
@@ -341,7 +344,8 @@ class Bridge:
                 )
                 continue
             try:
-                self._handle(ident, parts[1], t_rx)
+                if self._handle(ident, parts[1], t_rx):
+                    return  # answered in lockstep: see below
             except P.BadMessage as e:
                 self.drops.drop(e, self._who(ident))
             if not more(0):
@@ -364,10 +368,14 @@ class Bridge:
             return f"controller {self.peer_name!r}"
         return f"peer {ident.hex()}"
 
-    def _handle(self, ident: bytes, data: bytes, now: float) -> None:
+    def _handle(self, ident: bytes, data: bytes, now: float) -> bool:
         """One message received at ``now`` (its arrival, not the time it is handled: with a
-        backlog the two differ, and a command must not keep the motors alive longer)."""
+        backlog the two differ, and a command must not keep the motors alive longer). True
+        if it was a command of the controller in session answered with a frame (lockstep)."""
         msg = P.decode(data, accept=P.ROBOT_ACCEPTS, version=self.version)
+        if type(msg) is P.Command and ident == self.peer:  # the message of every cycle
+            self.last_rx = now
+            return self._on_command(msg, now)
         if isinstance(msg, P.Hello):
             self._on_hello(ident, msg)
             return
@@ -381,8 +389,8 @@ class Bridge:
             raise P.BadMessage("peer", f"a {type(msg).__name__.lower()} before hello")
         self.last_rx = now
         if isinstance(msg, P.Command):
-            self._on_command(msg, now)
-        elif isinstance(msg, P.Ping):
+            return self._on_command(msg, now)
+        if isinstance(msg, P.Ping):
             self.counts["ping"] += 1
             self._send(ident, P.Pong(msg.seq, msg.t, self.drops.total))
         elif isinstance(msg, P.Pong):
@@ -394,6 +402,7 @@ class Bridge:
             log.info("bridge: controller %r said bye; motors stop", self.peer_name)
             self._stop_motors("bye")
             self.peer = None
+        return False
 
     def _on_hello(self, ident: bytes, msg: P.Hello) -> None:
         v = P.pick_version(msg.versions)
@@ -441,7 +450,8 @@ class Bridge:
         )
         self._send_frame()
 
-    def _on_command(self, msg: P.Command, now: float) -> None:
+    def _on_command(self, msg: P.Command, now: float) -> bool:
+        """Carry out a command; True if answered with a frame now (lockstep)."""
         if self.cmd is not None and msg.seq <= self.cmd.seq:
             raise P.BadMessage("order", f"command seq {msg.seq} after {self.cmd.seq}")
         self.counts["cmd"] += 1
@@ -453,6 +463,8 @@ class Bridge:
         if self.mode == "lockstep":
             self._step()
             self._send_frame()
+            return True
+        return False
 
     def _on_reset(self, ident: bytes, msg: P.Reset) -> None:
         self.counts["reset"] += 1
