@@ -115,13 +115,13 @@ class Episode:
     command is two floats written into a buffer kept for the episode, the delays are queues of
     floats and rows, and ``advance_cycle`` runs on the one state row with the arguments
     BatchSim gives it. The states are BatchSim's bit for bit (``tests/test_batch.py`` runs
-    both through whole episodes on every preset).
+    both through whole episodes on every preset). No attribute is a view of another: a
+    ``copy.deepcopy`` (the scenario's look ahead) steps on its own.
     """
 
     def __init__(self, preset: Preset, initial_state: np.ndarray) -> None:
         self.preset = preset
         self._states = _checked_states(np.asarray(initial_state, dtype=np.float64).reshape(1, -1))
-        self._row = self._states[0]
         self._outcome = np.zeros(1, dtype=np.int8)
         self._end_step = np.full(1, -1, dtype=np.int64)
         self._acc = np.zeros((1, 2), dtype=np.float64)
@@ -134,7 +134,7 @@ class Episode:
     @property
     def state(self) -> np.ndarray:
         """The true state now (a copy)."""
-        return self._row.copy()
+        return self._states[0].copy()
 
     @property
     def outcome(self) -> str:
@@ -154,7 +154,7 @@ class Episode:
 
     def observe(self) -> np.ndarray:
         """What a controller sees now (delayed on presets with an observation delay)."""
-        return (self._history[0] if self._history else self._row).copy()
+        return (self._history[0] if self._history else self._states[0]).copy()
 
     def step(self, ax: float, ay: float) -> str:
         """Issue one world-frame acceleration command and run one control cycle."""
@@ -173,7 +173,7 @@ class Episode:
         acc[0, 0] = ax
         acc[0, 1] = ay
         if preset.observation_delay_cycles:
-            self._history.append(self._row.copy())
+            self._history.append(self._states[0].copy())
             if len(self._history) > preset.observation_delay_cycles:
                 self._history.popleft()
         self._running = advance_cycle(

@@ -324,6 +324,23 @@ def test_episode_is_batchsim_bit_for_bit(preset_name, policy):
         assert ep.outcome == names[sim.outcome[i]]
 
 
+def test_a_copied_episode_steps_on_its_own():
+    """``copy.deepcopy`` of an Episode (the scenario's look ahead through the commands in
+    flight) runs on as the original would, and leaves the original where it was."""
+    import copy
+
+    ep = Episode(DELAY, make_cases(DELAY, 1, seed=5)[0])
+    for k in range(4):
+        ep.step(2.0 * math.cos(k), 2.0)
+    ahead, twin = copy.deepcopy(ep), copy.deepcopy(ep)
+    before = ep.state
+    for _ in range(3):
+        ahead.step(0.0, 0.0)
+        ep.step(0.0, 0.0)
+    assert np.array_equal(ahead.state, ep.state) and not np.array_equal(ahead.state, before)
+    assert np.array_equal(twin.state, before) and np.array_equal(ahead.observe(), ep.observe())
+
+
 # ------------------------------------------------------------------------ bad input
 
 

@@ -248,3 +248,15 @@ def test_the_link_bench_reports_its_bare_floor_and_the_ratios():
         "rtt_p99_over_bare": r["rtt_p99_over_bare"] <= LINK_TARGETS["rtt_p99_over_bare_max"]
     }
     assert r["tcp_unanswered"] <= 5 and not any(k.startswith("flood_") for k in r)
+
+
+def test_a_peer_waited_for_lets_the_caller_keep_reading_its_link():
+    """``Peer.wait_ready(meanwhile)`` calls ``meanwhile`` while the child starts: ``bench
+    link`` keeps its driver reading while the floor's echo starts (left unread a second, the
+    driver's queue filled, ZeroMQ's heartbeat dropped the connection and the next command was
+    answered ``hello_required``)."""
+    code = "import sys, time; time.sleep(0.3); print('serving on tcp://x:1', file=sys.stderr)"
+    calls = []
+    with Peer([sys.executable, "-c", code], wait=False) as peer:
+        assert peer.wait_ready(lambda: calls.append(time.monotonic())) == "tcp://x:1"
+    assert len(calls) >= 5
