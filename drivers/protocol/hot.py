@@ -15,6 +15,7 @@ One straight pass of dictionary look-ups and comparisons per message, no excepti
 per-field calls: the general parser spent most of the link's own time on the round trip.
 """
 
+import dataclasses
 from typing import Any
 
 from drivers.protocol.messages import (
@@ -36,6 +37,29 @@ from drivers.protocol.messages import (
     Truth,
 )
 from tribots.core.types import DriveCommand, SensorFrame
+
+
+def _maker(cls: type) -> Any:
+    """A constructor of the frozen dataclass ``cls`` taking its fields in order, setting each
+    slot through its descriptor: what the dataclass's ``__init__`` does, without a call of
+    ``object.__setattr__`` by name per field (half the cost of building a frame here). The
+    instance is the same: equal, same hash, still frozen."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    if (
+        not cls.__dataclass_params__.frozen  # type: ignore[attr-defined]
+        or getattr(cls, "__slots__", None) != tuple(names)
+        or hasattr(cls, "__post_init__")
+    ):
+        raise TypeError(f"{cls.__name__}: a frozen slots dataclass without __post_init__")
+    ns: dict[str, Any] = {"new": object.__new__, "cls": cls}
+    ns.update({f"set_{n}": getattr(cls, n).__set__ for n in names})
+    body = "".join(f"    set_{n}(o, {n})\n" for n in names)
+    exec(f"def make({', '.join(names)}):\n    o = new(cls)\n{body}    return o\n", ns)
+    return ns["make"]
+
+
+_frame, _sensor, _episode = _maker(Frame), _maker(SensorFrame), _maker(EpisodeInfo)
+_command, _drive = _maker(Command), _maker(DriveCommand)
 
 _ABSENT = object()
 """A key that is not there (``face`` and the vectors must be present, nil or not)."""
@@ -103,7 +127,7 @@ def frame(d: dict[str, Any], build: bool = True) -> Frame | bool | None:
         ):  # fmt: skip
             return None
         if build:
-            episode = EpisodeInfo(eid, cyc, out, et, rs)
+            episode = _episode(eid, cyc, out, et, rs)
     truth = None
     tr = d.get("truth")
     if tr is not None:
@@ -130,8 +154,7 @@ def frame(d: dict[str, Any], build: bool = True) -> Frame | bool | None:
             truth = Truth(tt, tuple(r), tuple(b))  # type: ignore[arg-type]
     if not build:
         return True
-    sensor = SensorFrame(seq, t, pose, tuple(o), ball, stopped)  # type: ignore[arg-type]
-    return Frame(sensor, cs, episode, truth)
+    return _frame(_sensor(seq, t, pose, tuple(o), ball, stopped), cs, episode, truth)
 
 
 def cmd(d: dict[str, Any], build: bool = True) -> Command | bool | None:
@@ -157,7 +180,7 @@ def cmd(d: dict[str, Any], build: bool = True) -> Command | bool | None:
         face = tuple(face)
     if not build:
         return True
-    return Command(seq, DriveCommand(ax, ay, brake, face), fs, t)  # type: ignore[arg-type]
+    return _command(seq, _drive(ax, ay, brake, face), fs, t)
 
 
 def ping(d: dict[str, Any], build: bool = True) -> Ping | bool | None:
