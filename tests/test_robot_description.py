@@ -217,9 +217,26 @@ def test_tribots_run_takes_the_robot_files_limit_and_delays():
     c = controller_config(o, None, get_preset("lattice"))
     assert c.v_max == 2.5
     wm = c.world_model_config()
+    assert wm.a_max == 4.0  # the example's limits.a_max_m_s2, which the world model predicts with
     assert wm.observation_age == pytest.approx(0.04)
     assert wm.command_dead_time == pytest.approx(0.08)
     assert "predicted 120 ms ahead" in c.describe()
+
+
+def test_a_robot_files_acceleration_limit_is_what_the_world_model_predicts_with(tmp_path):
+    """A gentler drive (2 m/s^2) in the file: the world model's command log clips to it."""
+    from sim.presets import get_preset
+    from tribots.evaluation.run_job import RunOptions, controller_config
+
+    text = EXAMPLE.read_text()
+    assert "a_max_m_s2 = 4.0" in text
+    gentle = tmp_path / "robot.toml"
+    gentle.write_text(text.replace("a_max_m_s2 = 4.0", "a_max_m_s2 = 2.0"))
+    o = RunOptions(backend="tcp://127.0.0.1:1", robot=str(gentle)).resolved()
+    c = controller_config(o, None, get_preset("lattice"))
+    assert c.a_max == 2.0 and c.world_model_config().a_max == 2.0
+    o = RunOptions(backend="tcp://127.0.0.1:1").resolved()
+    assert controller_config(o, None, get_preset("lattice")).world_model_config().a_max == 4.0
 
 
 def test_tribots_run_refuses_a_bad_robot_file_and_the_simulator_with_one_line(capsys, tmp_path):

@@ -120,12 +120,14 @@ def controller_config(o: RunOptions, sim_info: Any, preset: Any) -> ControllerCo
 
 
 def robot_settings(config: ControllerConfig, robot: Any) -> ControllerConfig:
-    """``config`` with a robot file's speed limit and delays (``drivers.robot.description``)."""
+    """``config`` with a robot file's speed and acceleration limits and delays
+    (``drivers.robot.description``)."""
     from dataclasses import replace
 
     return replace(
         config,
         v_max=robot.v_max,
+        a_max=robot.a_max,
         observation_age_s=robot.observation_delay_s,
         command_dead_time_s=robot.command_dead_time_s,
     )

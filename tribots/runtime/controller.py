@@ -82,6 +82,9 @@ class ControllerConfig:
     """A robot file's observation delay (s), instead of ``observation_delay_cycles``."""
     command_dead_time_s: float | None = None
     """A robot file's command dead time (s), instead of ``command_delay_cycles``."""
+    a_max: float | None = None
+    """A robot file's acceleration limit (m/s^2): what the world model predicts the drive
+    with (None: the reference model's 4 m/s^2)."""
 
     def __post_init__(self) -> None:
         for n in ("command_delay_cycles", "observation_delay_cycles"):
@@ -94,6 +97,8 @@ class ControllerConfig:
                 raise ValueError(f"{n} must be from 0 to 2 s or None, got {v!r}")
         if not (math.isfinite(self.v_max) and self.v_max > 0):
             raise ValueError(f"v_max must be positive, got {self.v_max}")
+        if self.a_max is not None and not (math.isfinite(self.a_max) and self.a_max > 0):
+            raise ValueError(f"a_max must be positive or None, got {self.a_max}")
         if self.lookahead is not None:
             check_lookahead(self.lookahead)
             if self.lookahead and self.policy == "catch":
@@ -139,11 +144,15 @@ class ControllerConfig:
         from worldmodel import WorldModelConfig
 
         d = self._delays()
+        limits = {} if self.a_max is None else {"a_max": float(self.a_max)}
         if self.compensate:
             return WorldModelConfig.for_preset(
-                d, observation_age=self._observation_age(), command_dead_time=self._dead_time()
+                d,
+                observation_age=self._observation_age(),
+                command_dead_time=self._dead_time(),
+                **limits,
             )
-        return WorldModelConfig.for_preset(d, observation_age=0.0, command_dead_time=0.0)
+        return WorldModelConfig.for_preset(d, observation_age=0.0, command_dead_time=0.0, **limits)
 
     def _observation_age(self) -> float:
         if self.observation_age_s is not None:
