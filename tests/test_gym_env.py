@@ -96,7 +96,7 @@ def test_exits_end_as_failures_and_otherwise_agree():
             exits += 1
             assert te and not tr and rewards[-1] == FAIL_VALUE
             x_lo, x_hi, y_max = env.config.working_area
-            x = env.unwrapped._obs[0]
+            x = env.unwrapped._batch.obs[0]
             assert x[0] < x_lo or x[0] > x_hi or abs(x[1]) > y_max
         else:
             assert info == info_free

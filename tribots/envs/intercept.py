@@ -27,10 +27,10 @@ from sim.cases import draw_cases
 from sim.presets import Preset
 from tribots.core.constants import ACTION_CYCLES
 from tribots.core.mdp import N_ACTIONS, STATE_DIM, row_mdp_state
-from tribots.core.state import BX, BY, OUTCOME_NAMES, RUNNING, RX, RY, STATE_SIZE, TIMEOUT
+from tribots.core.state import BX, BY, OUTCOME_NAMES, RUNNING, RX, RY, TIMEOUT
+from tribots.envs.batch import EnvBatch
 from tribots.envs.config import action_error, env_config, named_case, seconds
-from tribots.envs.kernel import EXIT, step_intercepts
-from tribots.envs.noise import add_noise
+from tribots.envs.kernel import EXIT
 
 OUTCOMES = (*OUTCOME_NAMES, "exit")
 """Names of the outcome codes: the simulator's, and ``exit`` (the ball left the area)."""
@@ -61,16 +61,7 @@ class InterceptEnv(gym.Env):
         lo, hi = self.config.observation_bounds()
         self.observation_space = spaces.Box(lo, hi, (STATE_DIM,), np.float64)
         self.action_space = spaces.Discrete(N_ACTIONS)
-        p = self.config.preset
-        self._states = np.zeros((1, STATE_SIZE))
-        self._history = np.zeros((1, max(1, p.observation_delay_cycles), STATE_SIZE))
-        self._steps = np.zeros(1, dtype=np.int64)
-        self._prev = np.zeros((1, 2))
-        self._action = np.zeros(1, dtype=np.int64)
-        self._resetting = np.zeros(1, dtype=np.bool_)
-        self._obs = np.zeros((1, STATE_DIM))
-        self._reward = np.zeros(1)
-        self._outcome = np.zeros(1, dtype=np.int8)
+        self._batch = EnvBatch(self.config, 1)
         self._case: int | None = None
         self._started = False
         self._track: list[tuple[float, float, float, float]] = []
@@ -82,7 +73,7 @@ class InterceptEnv(gym.Env):
     @property
     def state(self) -> np.ndarray:
         """The true simulator state row now (a copy)."""
-        return self._states[0].copy()
+        return self._batch.states[0].copy()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -94,78 +85,53 @@ class InterceptEnv(gym.Env):
             raise ValueError(f"unknown reset options {sorted(options)}; use case, cases, test_seed")
         else:
             row, self._case = draw_cases(self.preset, 1, self.np_random)[0], None
-        self._states[0] = row
-        self._steps[0] = 0
-        self._prev[:] = 0.0
-        self._outcome[0] = RUNNING
+        self._batch.states[0] = row
+        self._batch.steps[0] = 0
+        self._batch.prev[:] = 0.0
+        self._batch.outcome[0] = RUNNING
         self._started = True
         x = np.empty(STATE_DIM)
-        row_mdp_state(self._states[0], x)
-        self._obs[0] = x
+        row_mdp_state(self._batch.states[0], x)
+        self._batch.obs[0] = x
         self._track = [self._position()]
         return self._observation(), self._info()
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        if self._outcome[0] != RUNNING:
+        if self._batch.outcome[0] != RUNNING:
             raise RuntimeError(f"the episode has ended ({self.outcome}); call reset()")
         why = action_error(action)
         if why is not None:
             raise ValueError(why)
-        self._action[0] = int(action)
-        c = self.config
-        x_lo, x_hi, y_max = c.working_area
-        step_intercepts(
-            self._states,
-            self._history,
-            self._steps,
-            self._prev,
-            self._action,
-            self._resetting,
-            c.preset.v_max,
-            ACTION_CYCLES,
-            c.preset.command_delay_cycles,
-            c.preset.observation_delay_cycles,
-            c.preset.max_steps,
-            int(c.exits_fail),
-            x_lo,
-            x_hi,
-            y_max,
-            self._obs,
-            self._reward,
-            self._outcome,
-        )
+        self._batch.actions[0] = int(action)
+        self._batch.step()
         if self.render_mode is not None:
             self._track.append(self._position())
-        o = int(self._outcome[0])
+        o = int(self._batch.outcome[0])
         terminated = o not in (RUNNING, TIMEOUT)
         truncated = o == TIMEOUT
-        return self._observation(), float(self._reward[0]), terminated, truncated, self._info()
+        reward = float(self._batch.reward[0])
+        return self._observation(), reward, terminated, truncated, self._info()
 
     @property
     def outcome(self) -> str:
         """``running``, ``intercept``, ``contact``, ``timeout`` or ``exit``."""
-        return OUTCOMES[int(self._outcome[0])]
+        return OUTCOMES[int(self._batch.outcome[0])]
 
     @property
     def time(self) -> float:
         """Simulated time since the reset (s); at the end, the time of the outcome."""
-        return seconds(int(self._steps[0]))
+        return seconds(int(self._batch.steps[0]))
 
     def _observation(self) -> np.ndarray:
-        obs = self._obs.copy()
-        if self.config.noisy:
-            add_noise(obs, self.config.noise, self.np_random)
-            lo, hi = self.config.observation_bounds()
-            np.clip(obs, lo, hi, out=obs)
-        return obs[0]
+        return self._batch.observation(self.np_random)[0]
 
     def _info(self) -> dict:
         return {"outcome": self.outcome, "time": self.time, "case": self._case}
 
     def _position(self) -> tuple[float, float, float, float]:
-        s = self._states[0]
+        s = self._batch.states[0]
         return (float(s[RX]), float(s[RY]), float(s[BX]), float(s[BY]))
 
     def render(self) -> np.ndarray | None:

@@ -22,12 +22,11 @@ from gymnasium.vector.utils import batch_space
 
 from sim.cases import draw_cases
 from sim.presets import Preset
-from tribots.core.constants import ACTION_CYCLES, PHYSICS_DT
+from tribots.core.constants import PHYSICS_DT
 from tribots.core.mdp import N_ACTIONS, STATE_DIM, mdp_states
-from tribots.core.state import RUNNING, STATE_SIZE, TIMEOUT
+from tribots.core.state import RUNNING, TIMEOUT
+from tribots.envs.batch import EnvBatch
 from tribots.envs.config import env_config, named_case
-from tribots.envs.kernel import step_intercepts
-from tribots.envs.noise import add_noise
 
 
 class InterceptVectorEnv(VectorEnv):
@@ -72,17 +71,8 @@ class InterceptVectorEnv(VectorEnv):
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        p = self.config.preset
-        self._states = np.zeros((n, STATE_SIZE))
-        self._history = np.zeros((n, max(1, p.observation_delay_cycles), STATE_SIZE))
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._prev = np.zeros((n, 2))
-        self._actions = np.zeros(n, dtype=np.int64)
-        self._resetting = np.zeros(n, dtype=np.bool_)
+        self._batch = EnvBatch(self.config, n)
         self._done = np.zeros(n, dtype=np.bool_)
-        self._obs = np.zeros((n, STATE_DIM))
-        self._reward = np.zeros(n)
-        self._outcome = np.zeros(n, dtype=np.int8)
         self._started = False
 
     @property
@@ -109,14 +99,14 @@ class InterceptVectorEnv(VectorEnv):
                 )
             rest = {k: v for k, v in options.items() if k != "case"}
             for j, i in enumerate(cases):
-                self._states[j] = named_case(self.preset, {"case": int(i), **rest})[0]
+                self._batch.states[j] = named_case(self.preset, {"case": int(i), **rest})[0]
         elif options:
             raise ValueError(f"unknown reset options {sorted(options)}; use case, cases, test_seed")
         else:
-            self._states[:] = draw_cases(self.preset, self.num_envs, self.np_random)
-        self._resetting[:] = True
-        self._kernel()
-        self._resetting[:] = False
+            self._batch.states[:] = draw_cases(self.preset, self.num_envs, self.np_random)
+        self._batch.resetting[:] = True
+        self._batch.step()
+        self._batch.resetting[:] = False
         self._done[:] = False
         self._started = True
         return self._observation(), self._info()
@@ -133,21 +123,21 @@ class InterceptVectorEnv(VectorEnv):
         if a.size and (a.min() < 0 or a.max() >= N_ACTIONS):
             bad = a[(a < 0) | (a >= N_ACTIONS)][0]
             raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {bad}")
-        self._actions[:] = a
+        self._batch.actions[:] = a
         done = self._done
         k = int(np.count_nonzero(done))
         if k:
-            self._states[done] = draw_cases(self.preset, k, self.np_random)
-        np.copyto(self._resetting, done)
-        self._kernel()
-        o = self._outcome
+            self._batch.states[done] = draw_cases(self.preset, k, self.np_random)
+        np.copyto(self._batch.resetting, done)
+        self._batch.step()
+        o = self._batch.outcome
         terminated = (o != RUNNING) & (o != TIMEOUT)
         truncated = o == TIMEOUT
         np.logical_or(terminated, truncated, out=self._done)
         info = self._info()
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             return self._same_step(terminated, truncated, info)
-        return self._observation(), self._reward.copy(), terminated, truncated, info
+        return self._observation(), self._batch.reward.copy(), terminated, truncated, info
 
     def _same_step(
         self, terminated: np.ndarray, truncated: np.ndarray, info: dict
@@ -159,51 +149,21 @@ class InterceptVectorEnv(VectorEnv):
         k = int(np.count_nonzero(done))
         if k:
             new = draw_cases(self.preset, k, self.np_random)
-            self._states[done] = new
-            self._steps[done] = 0
-            self._prev[done] = 0.0
-            self._obs[done] = mdp_states(new)
+            self._batch.states[done] = new
+            self._batch.steps[done] = 0
+            self._batch.prev[done] = 0.0
+            self._batch.obs[done] = mdp_states(new)
         self._done[:] = False
         info["final_obs"] = final
         info["_final_obs"] = done
         obs = self._observation() if k else final
-        return obs, self._reward.copy(), terminated, truncated, info
-
-    def _kernel(self) -> None:
-        c = self.config
-        p = c.preset
-        x_lo, x_hi, y_max = c.working_area
-        step_intercepts(
-            self._states,
-            self._history,
-            self._steps,
-            self._prev,
-            self._actions,
-            self._resetting,
-            p.v_max,
-            ACTION_CYCLES,
-            p.command_delay_cycles,
-            p.observation_delay_cycles,
-            p.max_steps,
-            int(c.exits_fail),
-            x_lo,
-            x_hi,
-            y_max,
-            self._obs,
-            self._reward,
-            self._outcome,
-        )
+        return obs, self._batch.reward.copy(), terminated, truncated, info
 
     def _observation(self) -> np.ndarray:
-        obs = self._obs.copy()
-        if self.config.noisy:
-            add_noise(obs, self.config.noise, self.np_random)
-            lo, hi = self.config.observation_bounds()
-            np.clip(obs, lo, hi, out=obs)
-        return obs
+        return self._batch.observation(self.np_random)
 
     def _info(self) -> dict:
-        return {"outcome": self._outcome.copy(), "time": self._steps * PHYSICS_DT}
+        return {"outcome": self._batch.outcome.copy(), "time": self._batch.steps * PHYSICS_DT}
 
 
 __all__ = ["InterceptVectorEnv"]
