@@ -275,3 +275,14 @@ def test_hardware_backend_from_the_description_uses_its_kinematics_and_limits():
     hw = hardware_backend(r, board, FixedLocalisation())
     assert hw.kin is r.kinematics and (hw.a_max, hw.v_max, hw.wheel_speed_max) == (4.0, 2.5, 80.0)
     assert board.timeout == pytest.approx(0.15)
+
+
+def test_the_controllers_acceleration_limit_must_be_positive_and_finite():
+    """Just above 0 is a limit the world model takes; 0, below, NaN and inf are refused."""
+    from tribots.runtime.controller import ControllerConfig
+
+    assert ControllerConfig(a_max=1e-6).world_model_config().a_max == 1e-6
+    assert ControllerConfig(a_max=None).world_model_config().a_max == 4.0
+    for bad in (0.0, -1e-6, -4.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="a_max"):
+            ControllerConfig(a_max=bad)
