@@ -191,3 +191,42 @@ def test_timeline_of_a_log_without_decisions_says_so(tmp_path, capsys):
     w = write_log(tmp_path / "old.log", decisions=False)
     assert log_info(w.path).decisions == 0  # an old log still reads
     one_line_error(*call(capsys, "log", "timeline", str(w.path)), "old.log", "no decision records")
+
+
+def _episode_log(path, episodes):
+    """A log of the given episodes: each a (id, outcome at its end, commands acted) triple; a
+    command that acted refers to its frame, one that did not is a stale-link brake."""
+    from drivers import protocol as P
+    from drivers.record import Recorder
+    from tribots.core.types import DriveCommand, SensorFrame
+
+    seq = cmd_seq = 0
+    t = 10.0
+    with Recorder(path, {"controller": "x"}) as rec:
+        for ep, outcome, acted in episodes:
+            for i in range(3):
+                t += 0.04
+                info = P.EpisodeInfo(ep, i, outcome if i == 2 else "running", 0.04 * i, ep)
+                sensor = SensorFrame(seq, 0.04 * i, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (2.0, 0.5))
+                rec.record("frame", P.to_wire(P.Frame(sensor, cmd_seq, episode=info)), t)
+                cmd_seq += 1
+                c = P.Command(cmd_seq, DriveCommand.stop(), seq if acted else -1, t)
+                rec.record("cmd", P.to_wire(c), t)
+                seq += 1
+    return path
+
+
+def test_an_episode_no_one_acted_in_is_not_counted_unfinished(tmp_path):
+    # the simulator's idle episode 0 before the first reset: frames answered by stale brakes
+    log = _episode_log(tmp_path / "a.log", [(0, "running", False), (1, "intercept", True)])
+    assert log_info(log).episodes == {"intercept": 1}
+
+
+def test_an_episode_the_controller_left_running_is_unfinished(tmp_path):
+    log = _episode_log(tmp_path / "b.log", [(1, "intercept", True), (2, "running", True)])
+    assert log_info(log).episodes == {"intercept": 1, "unfinished": 1}
+
+
+def test_a_finished_episode_counts_even_if_only_stale_brakes_answered_it(tmp_path):
+    log = _episode_log(tmp_path / "c.log", [(1, "timeout", False)])
+    assert log_info(log).episodes == {"timeout": 1}

@@ -155,6 +155,8 @@ def log_info(path: str | os.PathLike, log: Log | None = None, max_gaps: int = 20
     last_seq: int | None = None
     robot_side: dict[str, Any] = {}
     outcomes: dict[Any, str] = {}
+    acted: set[Any] = set()  # episodes the controller sent a command in (not a stale brake)
+    frame_episode: Any = None
     decisions = 0
     for rec in log.records:
         kind = str(rec.get("k"))
@@ -172,7 +174,8 @@ def log_info(path: str | os.PathLike, log: Log | None = None, max_gaps: int = 20
                 last_seq = seq
             ep = m.get("episode")
             if isinstance(ep, dict) and ep.get("outcome"):
-                outcomes[ep.get("id")] = str(ep["outcome"])
+                frame_episode = ep.get("id")
+                outcomes[frame_episode] = str(ep["outcome"])
         if kind == "frame":
             frames += 1
             if isinstance(t, int | float):
@@ -186,8 +189,11 @@ def log_info(path: str | os.PathLike, log: Log | None = None, max_gaps: int = 20
                 last_frame_t = t
         elif kind == "cmd":
             cmds += 1
-            if m.get("frame_seq", -1) < 0:
+            frame_seq = m.get("frame_seq")
+            if not isinstance(frame_seq, int) or frame_seq < 0:
                 stale_brakes += 1
+            elif frame_episode is not None:
+                acted.add(frame_episode)
         elif kind == "welcome":
             welcomes += 1
             last_seq = None  # a new session numbers its frames again
@@ -206,7 +212,13 @@ def log_info(path: str | os.PathLike, log: Log | None = None, max_gaps: int = 20
         elif kind == "decision":
             decisions += 1
     dur = 0.0 if math.isnan(t0) else t1 - t0
-    episodes = Counter("unfinished" if o == "running" else o for o in outcomes.values())
+    # a running episode counts as unfinished only if the controller acted in it: the simulator
+    # shows an idle episode before the controller's first reset, which no one ran
+    episodes = Counter(
+        "unfinished" if o == "running" else o
+        for e, o in outcomes.items()
+        if o != "running" or e in acted
+    )
     return LogInfo(
         path=str(path),
         records=len(log.records) + 1,
