@@ -13,6 +13,9 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+PARENT_PID_ENV = "TRIBOTS_PARENT_PID"
+"""Set by :class:`Peer` for its child: the pid the child watches (:func:`exit_with_parent`)."""
+
 
 class Peer:
     """A child process that serves an endpoint; its stderr is kept (the last 200 lines), and
@@ -37,7 +40,7 @@ class Peer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
             **dict(popen_kwargs or {}),
         )
         try:
@@ -117,6 +120,43 @@ class Peer:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def exit_with_parent(poll_s: float = 0.5) -> threading.Thread | None:
+    """In a process a :class:`Peer` started: SIGTERM this process (its own clean shutdown)
+    once that parent is gone, so that a killed test run or controller does not leave its
+    simulator serving for ever. Without a parent pid in the environment it does nothing. The
+    variable is taken out of the environment so that this process's own children, started
+    otherwise, do not watch a grandparent."""
+    value = os.environ.pop(PARENT_PID_ENV, None)
+    try:
+        parent = int(value) if value is not None else 0
+    except ValueError:
+        parent = 0
+    if parent <= 1:
+        return None
+    t = threading.Thread(
+        target=watch_parent,
+        args=(parent, os.getppid, lambda: os.kill(os.getpid(), signal.SIGTERM), poll_s),
+        name="exit-with-parent",
+        daemon=True,
+    )
+    t.start()
+    return t
+
+
+def watch_parent(
+    parent: int,
+    getppid: Callable[[], int],
+    orphaned: Callable[[], None],
+    poll_s: float,
+    sleep: Callable[[float], None] = time.sleep,
+) -> None:
+    """Call ``orphaned`` once, when ``getppid()`` stops being ``parent`` (the parent died and
+    the process was handed to another); poll every ``poll_s`` until then."""
+    while getppid() == parent:
+        sleep(poll_s)
+    orphaned()
 
 
 def sim_serve_argv(

@@ -17,6 +17,7 @@ from typing import Any
 import zmq
 
 from drivers.factories import load_factory
+from drivers.process import exit_with_parent
 from drivers.protocol import WATCHDOG_S
 from drivers.robot.bridge import Bridge
 from drivers.security import load_server_keys
@@ -87,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"serving on {bound}", file=sys.stderr, flush=True)
     try:  # a service manager's stop (SIGTERM) stops the motors first, as Ctrl-C does
         signal.signal(signal.SIGTERM, _interrupt)
+        exit_with_parent()  # a killed parent (a test run, a start script) stops us too
     except ValueError:  # not the main thread (called from a test or an embedding program)
         pass
     try:

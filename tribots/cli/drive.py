@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
     import logging
 
     from drivers.factories import load_factory
+    from drivers.process import exit_with_parent
     from drivers.security import KeyFileError, load_client_keys
     from tribots.runtime.drive import drive
     from tribots.runtime.loop import LinkError
@@ -57,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"controller on {args.endpoint}", file=sys.stderr, flush=True)
     try:
         with StopSignals() as signals:
+            exit_with_parent()
             rep = drive(
                 args.endpoint, step, seconds=args.seconds, max_commands=args.cycles,
                 curve=keys, recorder=recorder, reset_on_end=args.reset_on_end, stop=signals,

@@ -76,6 +76,7 @@ def _no_action(args: argparse.Namespace) -> int:  # pragma: no cover - argparse 
 def run_serve(args: argparse.Namespace) -> int:
     import zmq
 
+    from drivers.process import exit_with_parent
     from drivers.security import KeyFileError, check_bind_endpoint
     from tribots.evaluation.sim_server import serve
 
@@ -86,6 +87,7 @@ def run_serve(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     stop = threading.Event()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    exit_with_parent()
 
     def ready(endpoint: str) -> None:
         print(f"serving on {endpoint}", file=sys.stderr, flush=True)
