@@ -17,6 +17,7 @@ from tribots.cli.common import (
     preset_names,
 )
 from tribots.cli.lookahead import add_lookahead, lookahead_arg
+from tribots.cli.view_args import add_view_args, check_view_args, live_run
 from tribots.core.report import pct
 from tribots.runtime.link_limits import RECONNECT_S, SILENCE_LIMIT_S
 
@@ -137,6 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="pictures and episodes.csv go here (default: tribots-run)",
     )
     g.add_argument("--no-plots", action="store_true", help="write no pictures")
+    add_view_args(g, "the run")
 
 
 def _episodes(text: str) -> int:
@@ -156,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.preset:
         preset_arg(args.preset)
+    check_view_args(args)
     if args.backend != "sim":
         if not args.backend.startswith(("tcp://", "ipc://", "inproc://")):
             raise UsageError(f"--backend must be sim or tcp://HOST:PORT or ipc://PATH, got "
@@ -211,7 +214,10 @@ def run(args: argparse.Namespace) -> int:
         print(line, file=out, flush=True)
 
     try:
-        data = run_job(opts, say=say)
+        if args.view:
+            data = live_run(args, opts, run_job, say)
+        else:
+            data = run_job(opts, say=say)
     except (LinkError, ValueError, OSError) as e:
         raise UsageError(str(e)) from None
     emit(args, data, summary_text(data))

@@ -213,11 +213,13 @@ def run_job(
     on_server: Callable[[Any], None] | None = None,
     on_episode: Callable[[dict], None] | None = None,
     note_compiling: bool = True,
+    observer: Callable[..., None] | None = None,
 ) -> dict[str, Any]:
     """Run the job; the result as a dict (``tribots run --json``). ``say`` gets the live
     lines, ``warn`` the line of a lost link and of kernels compiled (stderr; not the latter
     unless ``note_compiling``); ``on_server`` the simulator's process handle once it serves
-    (tests)."""
+    (tests); ``observer`` is the loop's (:class:`tribots.runtime.loop.ControlLoop`: the live
+    view's publisher)."""
     from sim.presets import get_preset
 
     t_job = time.monotonic()
@@ -341,6 +343,7 @@ def run_job(
                 silence_limit=SILENCE_LIMIT_S if sim_kind else None,
                 reconnect_s=o.reconnect_s,
                 on_lost=lost,
+                observer=observer,
             )
             try:
                 loop.run(first_frame=first, max_seconds=max_s, stop=stop)

@@ -149,6 +149,7 @@ class ControlLoop:
         reconnect_s: float = RECONNECT_S,
         on_lost: Callable[[float, float], None] | None = None,
         probe: bool = False,
+        observer: Callable[[Any, WorldState, DriveCommand, "ControlLoop"], None] | None = None,
     ) -> None:
         self.link = link
         self.controller = controller
@@ -166,6 +167,9 @@ class ControlLoop:
         self.on_lost = on_lost
         """Called once per lost link with (silent for, seconds it will still be waited for)."""
         self.probe = probe
+        self.observer = observer
+        """Called after each answered cycle, untimed, with (frame, world, command, loop): the
+        live view's publisher (``tribots.view``), which must only keep references."""
         self.stats = CycleStats(period, lockstep)
         self.probe_stats = CycleStats(period)
         """With ``probe``: a bare sleep-until-deadline wake-up half a period after each
@@ -232,6 +236,8 @@ class ControlLoop:
             note("decision", lambda: decision_message(ctl_trace(ctl), ctl.leaf, frame.sensor.seq))
         if self.hook is not None:
             self.hook.after_cycle(frame, world, cmd, ctl.leaf)
+        if self.observer is not None:
+            self.observer(frame, world, cmd, self)
         if timed:
             st.add_cycle(
                 (t1 - t0 - harness, (t2 - t1) + (t5 - t4), t3 - t2, t4 - t3), c1 - c0, harness
