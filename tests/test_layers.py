@@ -24,6 +24,7 @@ UPPER = (
     "tribots.runtime",
     "tribots.evaluation",
     "tribots.logs",
+    "tribots.view",
     "tribots.benchmarks",
 )
 PACKAGES = ("tribots.core", *MIDDLE, *UPPER, "tribots.cli")
@@ -48,6 +49,14 @@ ALLOWED: dict[str, set[str]] = {
         "tribots.learning",
         "tribots.runtime",
         "tribots.evaluation",
+    },
+    "tribots.view": {
+        "tribots.view",
+        "tribots.core",
+        "behaviours",
+        "drivers",
+        "tribots.runtime",
+        "tribots.logs",
     },
     "tribots.benchmarks": set(PACKAGES) - {"tribots.cli"},
     "tribots.cli": set(PACKAGES),
@@ -177,7 +186,7 @@ def loaded_by(package: str, everything: bool = True) -> set[str]:
     return set(json.loads(out.stdout))
 
 
-@pytest.mark.parametrize("package", ["tribots.core", *MIDDLE, "tribots.runtime"])
+@pytest.mark.parametrize("package", ["tribots.core", *MIDDLE, "tribots.runtime", "tribots.view"])
 def test_a_fresh_interpreter_loads_only_what_the_rule_allows(package: str) -> None:
     loaded = loaded_by(package)
     bad = sorted(
@@ -186,7 +195,7 @@ def test_a_fresh_interpreter_loads_only_what_the_rule_allows(package: str) -> No
     assert not bad, f"importing {package} loaded {bad[:8]}"
 
 
-@pytest.mark.parametrize("package", ["behaviours", "worldmodel", "tribots.runtime"])
+@pytest.mark.parametrize("package", ["behaviours", "worldmodel", "tribots.runtime", "tribots.view"])
 def test_the_robot_side_of_the_house_loads_no_simulator(package: str) -> None:
     assert not {m for m in loaded_by(package) if m == "sim" or m.startswith("sim.")}
 

@@ -370,3 +370,21 @@ def test_a_controller_replaced_by_another_is_not_kept_waiting():
     with pytest.raises(LinkError, match="took over"):
         loop.cycle()
     assert said == [] and hook.abandoned == 0
+
+
+def test_the_observer_sees_each_answered_cycle_after_its_command_untimed():
+    """The live view's hook: once per answered frame, after the send, with the loop; its own
+    time is not the cycle's compute (the publisher only keeps references)."""
+    seen = []
+    clock = FakeClock()
+
+    def observer(frame, world, cmd, loop):
+        seen.append((frame.sensor.seq, cmd, len(link.sent), loop))
+        clock.work(0.01)
+
+    loop, link, ctl, clock = make_loop(clock, lockstep=True, observer=observer)
+    st = loop.run(max_cycles=20)
+    assert [s[0] for s in seen] == [seq for _, seq, _ in link.sent] == list(range(1, 21))
+    assert all(n == i + 1 for i, (_, _, n, _) in enumerate(seen))  # the command went first
+    assert all(s[3] is loop and s[1] == DriveCommand(1.0, 0.0) for s in seen)
+    assert all(c == pytest.approx(0.001, abs=1e-9) for c in st.compute)
