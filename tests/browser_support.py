@@ -47,7 +47,8 @@ class Browser:
         self.ws = None
         try:
             port = self._devtools_port(profile / "DevToolsActivePort")
-            self.ws = connect(self._page_socket(port), max_size=64 << 20, open_timeout=30)
+            self._ws_cm = connect(self._page_socket(port), max_size=64 << 20, open_timeout=30)
+            self.ws = self._ws_cm.__enter__()
         except BaseException:
             self.close()
             raise
@@ -114,7 +115,7 @@ class Browser:
 
     def close(self) -> None:
         if self.ws is not None:
-            self.ws.close()
+            self._ws_cm.__exit__(None, None, None)
         self.proc.terminate()
         try:
             self.proc.wait(10)
