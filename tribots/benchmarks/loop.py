@@ -13,26 +13,75 @@ does nothing else, so both are measured on the same machine at the same moments 
 may be busy with other work; both see it). Targets: jitter within 1.5 times the bare
 wake-ups', compute p99 under 2 ms, no overruns.
 
+With ``view=True`` (``tribots bench loop --view``) the same run also serves the live view
+(:mod:`tribots.view`) to a viewer in another process, and the loop publishes to it in
+alternate blocks of :data:`VIEW_BLOCK` cycles: ``view_compute_ms_p99`` (cycles that
+published) beside ``no_view_compute_ms_p99`` (cycles that did not), both of this run, at the
+same load, and their ratio (target: within 10%). The publish call's own time is
+``view_publish_us_p99`` (it comes after the command is sent, outside ``compute``).
+
 The setup is the robot's hardest case: preset ``delay`` (the world model predicts 160 ms
 ahead through the commands in flight), noisy sensors, the default tree.
 
 :func:`bare_loop` is the floor on its own: a loop doing nothing but sleep until each deadline.
 """
 
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
+from array import array
 from collections.abc import Callable
+from typing import Any
 
 from tribots.core.constants import CYCLE_DT
-from tribots.runtime.cycle_stats import CycleStats
+from tribots.runtime.cycle_stats import CycleStats, percentiles_ms
 from tribots.runtime.deadlines import Deadlines
 from tribots.runtime.loop import ControlLoop
 
-TARGETS = {"jitter_ratio_max": 1.5, "compute_ms_p99_max": 2.0, "overruns_max": 0}
+TARGETS = {
+    "jitter_ratio_max": 1.5,
+    "compute_ms_p99_max": 2.0,
+    "overruns_max": 0,
+    "view_ratio_max": 1.10,
+}
+
+VIEW_BLOCK = 50
+"""Cycles (2 s) of each block with and without the view's publishing."""
 
 
-def bench_loop(seconds: float = 60.0, preset_name: str = "delay", seed: int = 2006) -> dict:
+class Alternating:
+    """The loop's observer for the comparison: publishes in every other block of ``block``
+    cycles and notes, by the index its timing will have, which cycles did."""
+
+    def __init__(self, publish: Callable[..., None], block: int = VIEW_BLOCK) -> None:
+        self.publish = publish
+        self.block = block
+        self.on: dict[int, bool] = {}
+        self.publish_s = array("d")
+
+    def __call__(self, frame: Any, world: Any, cmd: Any, loop: Any) -> None:
+        i = len(loop.stats.compute)  # this cycle's index among the timed ones
+        on = (i // self.block) % 2 == 1
+        self.on[i] = on
+        if on:
+            t = time.perf_counter()
+            self.publish(frame, world, cmd, loop)
+            self.publish_s.append(time.perf_counter() - t)
+
+    def split(self, values: Any) -> tuple[list[float], list[float]]:
+        """(with the view, without) of per-cycle ``values``."""
+        on, off = [], []
+        for i, v in enumerate(values):
+            (on if self.on.get(i, False) else off).append(v)
+        return on, off
+
+
+def bench_loop(
+    seconds: float = 60.0, preset_name: str = "delay", seed: int = 2006, view: bool = False
+) -> dict:
     """A ``seconds`` real-time run; the figures of the module docstring."""
     from sim.presets import get_preset
     from tribots.evaluation.hooks import ScenarioHook, make_starts
@@ -45,18 +94,31 @@ def bench_loop(seconds: float = 60.0, preset_name: str = "delay", seed: int = 20
     starts, _ = make_starts("random", preset, int(seconds / 0.5) + 10, seed)
     warm_up(config, preset)
     t0 = time.monotonic()
-    with StopSignals() as stop:
-        peer = start_simulator(preset.name, noisy=True, seed=seed)
-        try:
-            driver, first = connect(peer.endpoint, stop=stop)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    viewing = ViewComparison() if view else None
+    try:
+        with StopSignals() as stop:
+            peer = start_simulator(preset.name, noisy=True, seed=seed)
             try:
-                hook = ScenarioHook(driver, starts)
-                loop = ControlLoop(driver, Controller(config), hook=hook, probe=True)
-                loop.run(first_frame=first, max_seconds=seconds, stop=stop)
+                driver, first = connect(peer.endpoint, stop=stop)
+                try:
+                    hook = ScenarioHook(driver, starts)
+                    loop = ControlLoop(
+                        driver,
+                        Controller(config),
+                        hook=hook,
+                        probe=True,
+                        observer=viewing.alternating if viewing else None,
+                    )
+                    loop.run(first_frame=first, max_seconds=seconds, stop=stop)
+                finally:
+                    stop_robot(driver)
             finally:
-                stop_robot(driver)
-        finally:
-            peer.stop()
+                peer.stop()
+    finally:
+        if viewing:
+            viewing.stop()
+    view_figures = viewing.figures(loop.stats) if viewing else {}
     st, bare = loop.stats, loop.probe_stats
     s, b = st.summary(), bare.summary()
     jitter, bare_jitter = s["jitter_ms_p99"], b["jitter_ms_p99"]
@@ -89,9 +151,77 @@ def bench_loop(seconds: float = 60.0, preset_name: str = "delay", seed: int = 20
             "compute": bool(s["compute_ms_p99"] < TARGETS["compute_ms_p99_max"]),
             "overruns": st.overruns <= TARGETS["overruns_max"],
         },
+        **view_figures,
+        "load_1min": load,
         "preset": preset.name,
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
+    }
+
+
+class ViewComparison:
+    """The view's server on loopback with a viewer process reading it, and the loop's
+    observer publishing to it in alternate blocks (:class:`Alternating`)."""
+
+    def __init__(self, block: int = VIEW_BLOCK) -> None:
+        from tribots.view.publisher import Publisher
+        from tribots.view.server import ViewServer
+        from tribots.view.sources import LiveSource
+
+        self.publisher = Publisher()
+        self.alternating = Alternating(self.publisher, block)
+        self.server = ViewServer(LiveSource(self.publisher, {"what": "tribots bench loop"}))
+        url = self.server.start()
+        self.viewer = subprocess.Popen(
+            [sys.executable, "-m", "tribots.view.viewer", url],
+            stdout=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            text=True,
+        )
+        self.counts: dict[str, int] = {}
+        self.received = {"messages": -1, "bytes": -1}
+        """What the viewer says it got (-1: it said nothing)."""
+
+    def stop(self) -> None:
+        """Stop serving; the viewer, its connection closed, reports and ends."""
+        self.counts = {**self.publisher.counts(), **self.server.stats()}
+        self.server.stop()
+        try:
+            out, _ = self.viewer.communicate(timeout=30)
+            self.received = json.loads(out.strip().splitlines()[-1])
+        except (subprocess.TimeoutExpired, ValueError, IndexError):
+            self.viewer.kill()
+            self.viewer.wait(10)
+
+    def figures(self, st: CycleStats) -> dict[str, Any]:
+        """:func:`view_split` of the run, and what was sent and received."""
+        return {
+            **view_split(self.alternating, st),
+            "view_sent_to_viewer": self.counts.get("taken", 0),
+            "view_superseded": self.counts.get("superseded", 0),
+            "view_dropped": self.counts.get("dropped", 0),
+            "viewer_messages": self.received["messages"],
+            "viewer_kbytes": self.received["bytes"] / 1e3,
+        }
+
+
+def view_split(alt: Alternating, st: CycleStats) -> dict[str, Any]:
+    """The loop's compute p99 in the cycles that published beside those that did not, their
+    ratio and whether it is within :data:`TARGETS`' ``view_ratio_max``."""
+    on, off = alt.split(st.compute)
+    cpu_on, cpu_off = alt.split(st.compute_cpu)
+    p_on, p_off = percentiles_ms(on)["p99"], percentiles_ms(off)["p99"]
+    ratio = p_on / p_off if p_off > 0 else float("nan")
+    return {
+        "view_compute_ms_p99": p_on,
+        "no_view_compute_ms_p99": p_off,
+        "view_ratio": ratio,
+        "view_compute_cpu_ms_p99": percentiles_ms(cpu_on)["p99"],
+        "no_view_compute_cpu_ms_p99": percentiles_ms(cpu_off)["p99"],
+        "view_cycles": len(on),
+        "no_view_cycles": len(off),
+        "view_publish_us_p99": percentiles_ms(alt.publish_s)["p99"] * 1e3,
+        "view_target_met": bool(ratio <= TARGETS["view_ratio_max"]),
     }
 
 

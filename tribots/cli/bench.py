@@ -7,7 +7,7 @@ an entry to ``BENCHES`` (a name and the dotted path of the function, imported wh
 import argparse
 import importlib
 
-from tribots.cli.common import add_command, emit
+from tribots.cli.common import UsageError, add_command, bounded, emit
 
 BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("tribots.benchmarks.sim", "bench_sim"),
@@ -25,11 +25,28 @@ BENCHES: dict[str, tuple[str, str]] = {
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "bench", "run a benchmark and print its figures", run)
     p.add_argument("target", choices=sorted(BENCHES), help="what to measure")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="loop only: also serve the live view to a viewer, and set the loop's compute p99 "
+        "with the view publishing beside without, in the same run",
+    )
+    p.add_argument(
+        "--seconds",
+        type=bounded(float, 1.0, 3600.0),
+        metavar="S",
+        help="loop only: how long the real-time run is (default 60)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     module, func = BENCHES[args.target]
-    result = {"bench": args.target, **getattr(importlib.import_module(module), func)()}
+    if (args.view or args.seconds is not None) and args.target != "loop":
+        raise UsageError("--view and --seconds go with tribots bench loop")
+    kw: dict[str, object] = {"view": True} if args.view else {}
+    if args.seconds is not None:
+        kw["seconds"] = args.seconds
+    result = {"bench": args.target, **getattr(importlib.import_module(module), func)(**kw)}
     text = "\n".join(f"{k}: {_fmt_value(v)}" for k, v in result.items())
     emit(args, result, text)
     return 0

@@ -19,7 +19,7 @@ class Publisher:
 
     def __init__(self) -> None:
         self.enabled = True
-        """False: cycles are not published (``tribots bench loop --view`` switches it)."""
+        """False: cycles are not published (a run can pause its view)."""
         self.published = 0
         """Snapshots put into the slot (loop thread only)."""
         self.taken = 0
