@@ -105,14 +105,21 @@ def _command(m: dict[str, Any]) -> P.Command:
     return msg
 
 
-def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
-    """Re-run ``step`` over the frames of the log at ``path``; compare with what was sent."""
+def replay(
+    path: str,
+    step: Step,
+    tol: float = 0.0,
+    observe: Callable[[int, DriveCommand], None] | None = None,
+) -> ReplayReport:
+    """Re-run ``step`` over the frames of the log at ``path``; compare with what was sent.
+    ``observe(i, command)`` after each step: ``i`` is the frame's place in the log's records
+    (the live view's replay shows each step beside its record)."""
     log = read_log(path)
     rep = ReplayReport(torn_bytes=log.torn_bytes, problem=log.problem, meta=log.header.get("meta"))
     pending: tuple[int, DriveCommand] | None = None  # (frame seq, replayed command)
     awaiting: int | None = None  # seq of a reset whose episode has not started yet
     bad = 0
-    for rec in log.records:
+    for i, rec in enumerate(log.records):
         kind, m = rec.get("k"), rec.get("m")
         if not isinstance(m, dict):
             continue
@@ -131,6 +138,8 @@ def replay(path: str, step: Step, tol: float = 0.0) -> ReplayReport:
                     rep.differences.append(Difference(pending[0], None, pending[1], math.inf))
                 rep.frames += 1
                 pending = (sensor.seq, step(sensor))
+                if observe is not None:
+                    observe(i, pending[1])
             elif kind == "cmd":
                 c = _command(m)
                 if c.frame_seq < 0:

@@ -226,10 +226,10 @@ class BigSource:
         self.n += 1
         return [("tick", json.dumps({"type": "tick", "n": self.n, "pad": "x" * self.size}))]
 
-    def hello(self):
+    def hello(self, session):
         return [("tree", '{"type":"tree","root":null}')]
 
-    def request(self, msg):
+    def request(self, msg, session):
         return []
 
 

@@ -1,8 +1,11 @@
-"""``tribots replay LOG``: re-run a controller over a recorded link log; report what differs."""
+"""``tribots replay LOG``: re-run a controller over a recorded link log; report what differs
+(``--view``: show the re-run in the browser with a time slider, :mod:`tribots.view`)."""
 
 import argparse
+from typing import Any
 
 from tribots.cli.common import UsageError, add_command, bounded, emit
+from tribots.cli.view_args import add_view_args, check_view_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,18 +46,50 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=20,
         help="differences listed in the summary (default 20)",
     )
+    add_view_args(p, "the log, re-run through its controller, with a time slider")
 
 
 def run(args: argparse.Namespace) -> int:
+    check_view_args(args)
     if args.serve:
+        if args.view:
+            raise UsageError("--view and --serve are two ways to replay: pick one")
         from tribots.cli.replay_serve import run_serve
 
         return run_serve(args)
     if args.realtime:
         raise UsageError("--realtime goes with --serve ENDPOINT")
+    from drivers.replay import replay
+
+    spec, step = _controller(args)
+    if args.view:
+        from tribots.cli.view_args import replay_view
+
+        return replay_view(args, spec, step)
+    rep = replay(args.log, step, tol=args.tol)
+    data = {"log": args.log, "controller": spec, "tol": args.tol, **rep.as_dict()}
+    lines = [
+        f"replayed {rep.frames} frames of {args.log} through {spec}: {rep.compared} commands "
+        f"compared, {len(rep.differences)} differ"
+        + (f", {rep.stale_commands} stale-link brakes not compared" if rep.stale_commands else "")
+    ]
+    if rep.problem:
+        lines.append(f"  note: {rep.problem}")
+    for d in rep.differences[: args.show]:
+        rec = d.recorded
+        r = d.replayed
+        was = "nothing" if rec is None else _cmd(rec)
+        lines.append(f"  frame {d.frame_seq}: recorded {was}, replayed {_cmd(r)}")
+    if len(rep.differences) > args.show:
+        lines.append(f"  ... and {len(rep.differences) - args.show} more (all with --json)")
+    emit(args, data, "\n".join(lines))
+    return 1 if rep.differences else 0
+
+
+def _controller(args: argparse.Namespace) -> tuple[str, Any]:
+    """The controller step the log names (or ``--controller``), made as the run made it."""
     from drivers.factories import load_factory
     from drivers.record import LogError, read_log
-    from drivers.replay import replay
 
     try:
         header = read_log(args.log).header
@@ -74,24 +109,7 @@ def run(args: argparse.Namespace) -> int:
         step = factory(**kwargs) if isinstance(kwargs, dict) else factory()
     except (ValueError, TypeError, OSError) as e:
         raise UsageError(f"cannot make the controller {spec}: {e}") from None
-    rep = replay(args.log, step, tol=args.tol)
-    data = {"log": args.log, "controller": spec, "tol": args.tol, **rep.as_dict()}
-    lines = [
-        f"replayed {rep.frames} frames of {args.log} through {spec}: {rep.compared} commands "
-        f"compared, {len(rep.differences)} differ"
-        + (f", {rep.stale_commands} stale-link brakes not compared" if rep.stale_commands else "")
-    ]
-    if rep.problem:
-        lines.append(f"  note: {rep.problem}")
-    for d in rep.differences[: args.show]:
-        rec = d.recorded
-        r = d.replayed
-        was = "nothing" if rec is None else _cmd(rec)
-        lines.append(f"  frame {d.frame_seq}: recorded {was}, replayed {_cmd(r)}")
-    if len(rep.differences) > args.show:
-        lines.append(f"  ... and {len(rep.differences) - args.show} more (all with --json)")
-    emit(args, data, "\n".join(lines))
-    return 1 if rep.differences else 0
+    return spec, step
 
 
 def _cmd(c) -> str:

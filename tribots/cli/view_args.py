@@ -6,7 +6,7 @@ import contextlib
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from tribots.cli.common import UsageError, bounded
+from tribots.cli.common import UsageError, bounded, emit
 
 DEFAULT_PORT = 8766
 """The port the view serves on unless told (``tribots.view.server.DEFAULT_PORT``)."""
@@ -77,3 +77,54 @@ def live_run(
         f"{v['disconnected_slow']} disconnected for not reading)"
     )
     return data
+
+
+def replay_view(args: argparse.Namespace, spec: str, step: Any) -> int:
+    """``tribots replay LOG --view``: the log re-run through ``step``, served with a time
+    slider until Ctrl-C; then what was shown."""
+    import sys
+    import time
+
+    from drivers.record import LogError
+    from tribots.runtime.session import StopSignals
+    from tribots.view.recorded import load_recorded
+    from tribots.view.sources import ReplaySource
+
+    out = sys.stderr if args.json else sys.stdout
+
+    def say(line: str) -> None:
+        print(line, file=out, flush=True)
+
+    try:
+        rec = load_recorded(args.log, step)
+        source = ReplaySource(rec.snapshots, {"what": f"replay of {args.log}"}, rec.recorded)
+    except (OSError, LogError, ValueError) as e:
+        raise UsageError(f"{args.log}: {e}") from None
+    differ = sum(
+        1 for s, r in zip(rec.snapshots, rec.recorded, strict=True) if r and r.get("leaf") != s.leaf
+    )
+    say(
+        f"replayed {len(rec.snapshots)} frames of {args.log} through {spec}: "
+        f"{len(rec.report.differences)} commands and {differ} decisions differ from the log"
+        + (f" ({rec.truncated} later frames not shown)" if rec.truncated else "")
+    )
+    with StopSignals() as stop, serving(args, source, say) as server:
+        say("Ctrl-C to stop")
+        while not stop():
+            time.sleep(0.1)
+        v = {"url": server.url, **server.stats()}
+    data = {
+        "log": args.log,
+        "controller": spec,
+        "frames": len(rec.snapshots),
+        "not_shown": rec.truncated,
+        "commands_differ": len(rec.report.differences),
+        "decisions_differ": differ,
+        "view": v,
+    }
+    text = (
+        f"view: {v['seeks']} seeks from {v['connected']} viewer(s) "
+        f"({v['seeks_clamped']} out of range, {v['bad_messages']} bad messages)"
+    )
+    emit(args, data, text)
+    return 0

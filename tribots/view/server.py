@@ -124,7 +124,10 @@ class ViewServer:
             self._thread.join(timeout)
 
     def stats(self) -> dict[str, int]:
-        return {**self.counts, "clients": len(self._clients)}
+        """The server's counts, the source's (a replay's seeks) and the viewers connected."""
+        counts = getattr(self.source, "counts", None)
+        own = counts() if callable(counts) else {}
+        return {**self.counts, **own, "clients": len(self._clients)}
 
     def __enter__(self) -> "ViewServer":
         self.start()
@@ -228,9 +231,10 @@ class ViewServer:
         box = Outbox()
         self._clients.add(box)
         self.counts["connected"] += 1
-        for kind, text in self.source.hello():
+        session: dict[str, Any] = {}
+        for kind, text in self.source.hello(session):
             box.offer(kind, text)
-        reader = asyncio.create_task(self._read(ws, box))
+        reader = asyncio.create_task(self._read(ws, box, session))
         sender = asyncio.create_task(self._send(ws, box))
         try:  # until the client goes, or is sent away
             await asyncio.wait({reader, sender}, return_when=asyncio.FIRST_COMPLETED)
@@ -251,7 +255,7 @@ class ViewServer:
                     return
                 self.counts["sent"] += 1
 
-    async def _read(self, ws: ServerConnection, box: Outbox) -> None:
+    async def _read(self, ws: ServerConnection, box: Outbox, session: dict[str, Any]) -> None:
         """A client's requests (the replay's slider); anything else is ignored and counted."""
         with contextlib.suppress(Exception):
             async for raw in ws:
@@ -259,7 +263,7 @@ class ViewServer:
                     msg = json.loads(raw)
                 except (ValueError, TypeError):
                     msg = None
-                answers = self.source.request(msg)
+                answers = self.source.request(msg, session)
                 if not answers:
                     self.counts["bad_messages"] += 1
                 for kind, text in answers:
