@@ -1,11 +1,20 @@
 """Headless Chromium driven over the DevTools protocol with the ``websockets`` client (no
 browser-automation package): start it on a page, evaluate JavaScript in the page, take a
-screenshot. Used by the view's browser test and to make ``docs/view.png``."""
+screenshot. Used by the view's browser tests and to make ``docs/view.png``::
 
+    python tests/browser_support.py docs/view.png
+"""
+
+import argparse
 import base64
 import itertools
 import json
+import os
+import signal
 import subprocess
+import sys
+import tempfile
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -128,3 +137,72 @@ class Browser:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class Tribots:
+    """``tribots ARGV...`` in a session of its own, its stderr read as it comes: with --json
+    the live lines (``view: http://...``) go there. :meth:`interrupt` is Ctrl-C."""
+
+    def __init__(self, *argv: str) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tribots.cli", *argv],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self.lines: list[str] = []
+        self.url: str | None = None
+        self._seen = threading.Event()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            if line.startswith("view: http"):
+                self.url = line.split()[1]
+                self._seen.set()
+
+    def wait_url(self, timeout: float = 120.0) -> str:
+        if not self._seen.wait(timeout) or self.url is None:
+            raise TimeoutError("no view URL: " + "".join(self.lines))
+        return self.url
+
+    def interrupt(self, timeout: float = 60.0) -> tuple[int, str]:
+        """Ctrl-C; (exit code, stdout)."""
+        os.killpg(self.proc.pid, signal.SIGINT)
+        out, _ = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, out
+
+    def __enter__(self) -> "Tribots":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(10)
+
+
+def screenshot(path: Path, size: tuple[int, int] = (1280, 760)) -> Path:
+    """``docs/view.png``: the page of a running ``tribots run --lockstep --view``, once the
+    tree shows an option passed over."""
+    with tempfile.TemporaryDirectory() as tmp, Tribots(
+        "run", "--lockstep", "--episodes", "5000", "--view", "--view-port", "0",
+        "--no-plots", "--out", str(Path(tmp) / "out"), "--json",
+    ) as run:  # fmt: skip
+        with Browser(run.wait_url(), Path(tmp) / "profile", size) as b:
+            shows = ("document.querySelectorAll('#tree .node.passed').length > 0 && "
+                     "document.querySelector('#tree .node.leaf') !== null && "
+                     "Number(document.getElementById('updates').textContent) > 40")  # fmt: skip
+            b.wait_for(shows, 120)
+            b.screenshot(path)
+        run.interrupt()
+    return path
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=screenshot.__doc__)
+    ap.add_argument("png", type=Path, help="where the screenshot goes (docs/view.png)")
+    print(screenshot(ap.parse_args().png))

@@ -9,7 +9,7 @@ const TRAIL = 150;
 
 const state = {
   tree: null, tick: null, replay: null, ws: null, received: 0, times: [],
-  trail: { robot: [], ball: [] }, box: null, playing: null,
+  trail: { robot: [], ball: [] }, box: null, playing: null, errors: 0,
 };
 
 function fmt(v, d = 3) {
@@ -18,13 +18,40 @@ function fmt(v, d = 3) {
 function pos(p) {
   return p ? `${fmt(p.x)}, ${fmt(p.y)}` : "–";
 }
+function text(v) {
+  if (v === null || v === undefined) return "";
+  return typeof v === "object" ? JSON.stringify(v) : String(v);
+}
 function extras(obj, known) {
   const out = [];
-  for (const [k, v] of Object.entries(obj || {})) {
+  if (!obj || typeof obj !== "object") return "";
+  for (const [k, v] of Object.entries(obj)) {
     if (known.has(k) || v === null || v === undefined || v === "") continue;
-    out.push(`${k}: ${typeof v === "object" ? JSON.stringify(v) : v}`);
+    if (perOption(v)) continue;  // shown beside each option (optionNotes)
+    out.push(`${k}: ${text(v)}`);
   }
   return out.join("; ");
+}
+// A level's key whose value is a list of {name, ...} (the verifier's verdicts, a cost
+// arbitrator's costs, anything added later): each entry is shown beside its option.
+function perOption(v) {
+  return Array.isArray(v) && v.length > 0 && v.every((e) => e && typeof e === "object" && "name" in e);
+}
+function optionNotes(level, name) {
+  const out = [];
+  let rejected = false;
+  if (!level || typeof level !== "object") return [out, rejected];
+  for (const [k, v] of Object.entries(level)) {
+    if (k === "passed" || !perOption(v)) continue;
+    for (const e of v) {
+      if (String(e.name) !== name) continue;
+      if (e.ok === false) rejected = true;
+      const rest = Object.entries(e).filter(([q]) => q !== "name" && q !== "reason")
+        .map(([q, x]) => `${q} ${text(x)}`);
+      out.push(`${k}: ${[text(e.reason), ...rest].filter((x) => x).join(", ")}`);
+    }
+  }
+  return [out, rejected];
 }
 
 // ---------------------------------------------------------------- the field
@@ -114,8 +141,13 @@ function drawField(m) {
 
 function levelsByNode(trace) {
   const out = {};
-  for (let tr = trace; tr; tr = tr.sub) out[tr.node] = tr;
+  for (let tr = trace, d = 0; tr && typeof tr === "object" && d < 50; tr = tr.sub, d++) {
+    out[String(tr.node)] = tr;
+  }
   return out;
+}
+function said(level) {
+  return level.reason === undefined ? text(level.event) : `${text(level.event)}: ${text(level.reason)}`;
 }
 
 function drawTree(m) {
@@ -126,42 +158,50 @@ function drawTree(m) {
   const path = (m && m.path) || [];
   const leaf = m ? m.leaf : null;
   const add = (parentUl, b, parent, depth) => {
+    if (!b || typeof b !== "object" || depth > 50) return;
+    const bname = String(b.name);
+    const kids = Array.isArray(b.children) ? b.children : [];
     const li = document.createElement("li");
     const div = document.createElement("div");
     div.className = "node";
-    div.dataset.name = b.name;
+    div.dataset.name = bname;
     const name = document.createElement("span");
-    name.textContent = b.name;
+    name.textContent = bname;
     const kind = document.createElement("span");
     kind.className = "kind";
-    kind.textContent = ` [${b.kind}]`;
-    if (b.params) kind.title = b.params;
+    kind.textContent = ` [${text(b.kind)}]`;
+    if (b.params) kind.title = text(b.params);
     const note = document.createElement("span");
     note.className = "note";
     const extra = document.createElement("span");
     extra.className = "extra";
     div.append(name, kind, note, extra);
-    const onPath = path[depth] === b.name && (depth === 0 || path[depth - 1] === (parent && parent.name));
-    const own = levels[b.name];
+    const onPath = path[depth] === bname && (depth === 0 || path[depth - 1] === (parent && String(parent.name)));
+    const own = levels[bname];
+    const notes = [];
     if (parent === null) {
-      if (own) { note.textContent = `${own.event}: ${own.reason}`; extra.textContent = extras(own, KNOWN_LEVEL); }
+      if (own) { note.textContent = said(own); notes.push(extras(own, KNOWN_LEVEL)); }
       div.classList.add("active");
     } else {
-      const pl = levels[parent.name];
-      if (pl && pl.chosen === b.name && onPath) {
+      const pl = levels[String(parent.name)];
+      if (pl && pl.chosen === bname && onPath) {
         div.classList.add("active");
-        note.textContent = own ? `${own.event}: ${own.reason}` : `${pl.event}: ${pl.reason}`;
-        if (own) extra.textContent = extras(own, KNOWN_LEVEL);
+        note.textContent = own ? said(own) : said(pl);
+        if (own) notes.push(extras(own, KNOWN_LEVEL));
       } else if (pl) {
-        const p = (pl.passed || []).find((q) => q.name === b.name);
-        if (p) { div.classList.add("passed"); note.textContent = `passed over: ${p.reason}`; extra.textContent = extras(p, KNOWN_PASSED); }
+        const p = (Array.isArray(pl.passed) ? pl.passed : []).find((q) => q && String(q.name) === bname);
+        if (p) { div.classList.add("passed"); note.textContent = `passed over: ${text(p.reason)}`; notes.push(extras(p, KNOWN_PASSED)); }
       }
+      const [more, rejected] = optionNotes(pl, bname);
+      notes.push(...more);
+      if (rejected) div.classList.add("rejected");
     }
-    if (b.name === leaf && onPath && !(b.children || []).length) div.classList.add("leaf");
+    extra.textContent = notes.filter((x) => x).join("; ");
+    if (bname === leaf && onPath && !kids.length) div.classList.add("leaf");
     li.append(div);
-    if ((b.children || []).length) {
+    if (kids.length) {
       const sub = document.createElement("ul");
-      for (const c of b.children) add(sub, c, b, depth + 1);
+      for (const c of kids) add(sub, c, b, depth + 1);
       li.append(sub);
     }
     parentUl.append(li);
@@ -225,10 +265,12 @@ function onTick(m) {
   if (state.replay && typeof m.index === "number") {
     $("index").textContent = m.index;
     $("slider").value = m.index;
-    const r = m.recorded;
-    const el = $("recorded");
-    el.textContent = r ? `log: ${r.leaf}${r.leaf !== m.leaf ? " (differs!)" : ""}` : "";
-    el.className = r && r.leaf !== m.leaf ? "mono warn" : "mono";
+    const end = Array.isArray(state.replay.t) ? state.replay.t[1] : null;
+    $("replay-t").textContent = `t ${fmt(m.t, 2)} of ${fmt(end, 2)} s`;
+    const r = m.recorded, el = $("recorded");
+    const differs = !!(r && r.leaf !== undefined && r.leaf !== m.leaf);
+    el.textContent = r && r.leaf !== undefined ? `log: ${r.leaf}${differs ? " (differs!)" : ""}` : "";
+    el.className = differs ? "mono warn" : "mono";
   }
   drawField(m);
   drawTree(m);
@@ -243,15 +285,26 @@ function onReplay(m) {
   $("frames").textContent = m.frames;
 }
 
+// A message the page cannot draw is counted and said in the header, and the next one is
+// drawn as usual: the page never stops on one.
+function pageError(e) {
+  state.errors += 1;
+  $("errors").textContent = `page errors: ${state.errors} (last: ${e && e.message ? e.message : e})`;
+}
+window.addEventListener("error", (ev) => pageError(ev.error || ev.message));
+
 function onMessage(ev) {
   let m;
-  try { m = JSON.parse(ev.data); } catch (e) { return; }
-  if (m.type === "tree") {
-    state.tree = m.root;
-    if (m.info) $("info").textContent = Object.values(m.info).join(" · ");
-    drawTree(state.tick);
-  } else if (m.type === "replay") onReplay(m);
-  else if (m.type === "tick") onTick(m);
+  try { m = JSON.parse(ev.data); } catch (e) { pageError(e); return; }
+  if (!m || typeof m !== "object") return;
+  try {
+    if (m.type === "tree") {
+      state.tree = m.root;
+      if (m.info && typeof m.info === "object") $("info").textContent = Object.values(m.info).map(text).join(" · ");
+      drawTree(state.tick);
+    } else if (m.type === "replay") onReplay(m);
+    else if (m.type === "tick") onTick(m);
+  } catch (e) { pageError(e); }
 }
 
 function seek(i) {
@@ -270,6 +323,7 @@ $("slider").addEventListener("input", (e) => seek(parseInt(e.target.value, 10)))
 $("play").addEventListener("click", () => {
   if (state.playing) { clearInterval(state.playing); state.playing = null; $("play").textContent = "play"; return; }
   $("play").textContent = "pause";
+  if (state.replay && parseInt($("slider").value, 10) >= state.replay.frames - 1) { $("slider").value = 0; seek(0); }
   state.playing = setInterval(() => {
     const i = parseInt($("slider").value, 10) + 1;
     if (!state.replay || i >= state.replay.frames) { $("play").click(); return; }
