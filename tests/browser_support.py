@@ -118,7 +118,10 @@ class Browser:
         raise TimeoutError(f"the page never showed {expression} (last error: {last})")
 
     def screenshot(self, path: Path) -> Path:
-        r = self.call("Page.captureScreenshot", format="png")
+        """The whole page, also what is below the window."""
+        size = self.call("Page.getLayoutMetrics")["cssContentSize"]
+        clip = {"x": 0, "y": 0, "width": size["width"], "height": size["height"], "scale": 1}
+        r = self.call("Page.captureScreenshot", format="png", clip=clip, captureBeyondViewport=True)
         path.write_bytes(base64.b64decode(r["data"]))
         return path
 
@@ -187,7 +190,7 @@ class Tribots:
 
 def screenshot(path: Path, size: tuple[int, int] = (1280, 760)) -> Path:
     """``docs/view.png``: the page of a running ``tribots run --lockstep --view``, once the
-    tree shows an option passed over."""
+    tree shows options passed over and an intercept a second into its episode."""
     with tempfile.TemporaryDirectory() as tmp, Tribots(
         "run", "--lockstep", "--episodes", "5000", "--view", "--view-port", "0",
         "--no-plots", "--out", str(Path(tmp) / "out"), "--json",
@@ -195,8 +198,13 @@ def screenshot(path: Path, size: tuple[int, int] = (1280, 760)) -> Path:
         with Browser(run.wait_url(), Path(tmp) / "profile", size) as b:
             shows = ("document.querySelectorAll('#tree .node.passed').length > 0 && "
                      "document.querySelector('#tree .node.leaf') !== null && "
-                     "Number(document.getElementById('updates').textContent) > 40")  # fmt: skip
-            b.wait_for(shows, 120)
+                     "document.getElementById('path').textContent.includes('intercept') && "
+                     "parseFloat(document.getElementById('t').textContent) > 1.2 && "
+                     "Number(document.getElementById('rate').textContent) >= 10")  # fmt: skip
+            # once it does, the page stops drawing what comes (else the next tick may be in
+            # the picture): the same check and the freeze in one evaluation
+            freeze = "state.ws.onclose = null; state.ws.onmessage = null; return true;"
+            b.wait_for(f"(() => {{ if (!({shows})) return false; {freeze} }})()", 120)
             b.screenshot(path)
         run.interrupt()
     return path
