@@ -23,7 +23,7 @@ from tribots.view.outbox import Outbox
 from tribots.view.pacing import Pacer
 from tribots.view.publisher import Publisher
 from tribots.view.server import MAX_INCOMING, ViewServer
-from tribots.view.snapshot import Snapshot, encode_tick, encode_tree, plain
+from tribots.view.snapshot import Snapshot, encode_tick, encode_tree, percentile, plain
 from tribots.view.sources import LiveSource, ReplaySource, dumps
 
 
@@ -98,6 +98,19 @@ def test_a_tick_says_where_everything_is_and_why_with_no_nan_in_the_json():
     tm = back["timing"]
     assert tm["window"] == 250 and tm["cycles"] == 300 and tm["overruns"] == 2
     assert tm["max_ms"] == pytest.approx(9.6) and len(tm["recent_ms"]) == 100
+    recent = np.asarray(st.compute[-250:]) * 1e3
+    assert tm["p99_ms"] == pytest.approx(np.percentile(recent, 99), rel=1e-12)
+    assert tm["p50_ms"] == pytest.approx(np.percentile(recent, 50), rel=1e-12)
+    assert tm["recent_ms"] == pytest.approx(list(recent[-100:]), abs=5e-4)
+    assert tm["last_ms"] == pytest.approx(recent[-1])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 100, 250])
+def test_the_timing_percentiles_are_numpys(n):
+    rng = np.random.default_rng(n)
+    xs = rng.exponential(1.0, n)
+    for q in (0, 1, 50, 99, 100):
+        assert percentile(sorted(xs), q) == pytest.approx(np.percentile(xs, q), rel=1e-12)
 
 
 def test_a_tick_without_truth_ball_trace_or_timing():
@@ -147,6 +160,33 @@ def test_the_slot_keeps_the_newest_and_counts_the_superseded():
     pub.enabled = False
     pub(snap().frame, world(), DriveCommand.stop(), loop)
     assert pub.take() is None and pub.published == 6
+
+
+def test_the_next_publish_wakes_a_waiting_server_once():
+    pub, loop, woken = Publisher(), fake_loop(), []
+    pub(snap().frame, world(), DriveCommand.stop(), loop)
+    pub.on_publish = lambda: woken.append(pub.published)
+    pub(snap().frame, world(), DriveCommand.stop(), loop)
+    pub(snap().frame, world(), DriveCommand.stop(), loop)
+    assert woken == [2] and pub.on_publish is None
+
+
+def test_a_due_send_goes_at_the_next_publish_not_a_period_later():
+    """The server encodes just after the loop's cycle (while the loop sleeps), not at a
+    moment of its own: with a period of an hour on a clock that stands still, only the
+    publish's wake-up can make it send."""
+    pub = Publisher()
+    clock = Clock()
+    server = ViewServer(LiveSource(pub), port=0, period=3600.0, clock=clock)
+    loop = fake_loop(tree())
+    with server, connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10) as c:
+        assert json.loads(c.recv(timeout=30))["type"] == "tree"
+        assert wait_until(lambda: pub.on_publish is not None)  # it waits for a cycle
+        pub(snap(x=3.0).frame, world(3.0), DriveCommand.stop(), loop)
+        msgs = [json.loads(c.recv(timeout=30)) for _ in range(2)]
+        assert [m["type"] for m in msgs] == ["tree", "tick"]
+        assert msgs[1]["estimate"]["robot"]["x"] == 3.0
+        assert server.stats()["broadcasts"] == 1
 
 
 def test_the_live_source_sends_the_tree_only_when_it_changes():

@@ -17,7 +17,10 @@ import pytest
 from browser_support import CHROMIUM, Browser, Tribots
 
 from drivers.record import read_log
+from tribots.runtime.controller import controller_step
+from tribots.view.recorded import load_recorded
 from tribots.view.server import ViewServer
+from tribots.view.sources import ReplaySource
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(),
@@ -100,13 +103,20 @@ def slide(b, k):
     return json.loads(b.evaluate(READ_REPLAY))
 
 
-def test_a_replay_shows_the_logged_frame_the_slider_is_at(tmp_path):
-    log = tmp_path / "run.log"
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory):
+    """A two-episode lockstep run's link log."""
+    d = tmp_path_factory.mktemp("replay")
     with Tribots(
-        "run", "--lockstep", "--episodes", "2", "--record", str(log), "--no-plots", "--out",
-        str(tmp_path / "out"),
+        "run", "--lockstep", "--episodes", "2", "--record", str(d / "run.log"), "--no-plots",
+        "--out", str(d / "out"),
     ) as run:  # fmt: skip
         assert run.proc.wait(300) == 0, "".join(run.lines)
+    return d / "run.log"
+
+
+def test_a_replay_shows_the_logged_frame_the_slider_is_at(tmp_path, run_log):
+    log = run_log
     recs = read_log(log).records
     frames = [r["m"] for r in recs if r["k"] == "frame"]
     leaf = {r["m"]["frame_seq"]: r["m"]["leaf"] for r in recs if r["k"] == "decision"}
@@ -154,6 +164,24 @@ def stable_index(b, timeout=30.0):
         last = i
         time.sleep(0.5)
     raise TimeoutError("the slider kept moving after pause")
+
+
+def test_a_decision_the_log_made_otherwise_is_marked(tmp_path, run_log):
+    """The re-run beside a log that says otherwise at one cycle (as a changed tree would)."""
+    rec = load_recorded(str(run_log), controller_step(**read_log(run_log).header["meta"]
+                                                      ["controller_args"]))  # fmt: skip
+    k = 20
+    assert rec.recorded[k] is not None and rec.recorded[k + 1] is not None
+    rec.recorded[k] = {**rec.recorded[k], "leaf": "keeper"}
+    src = ReplaySource(rec.snapshots, {"what": "test"}, rec.recorded)
+    with ViewServer(src, port=0) as server, Browser(server.url, tmp_path / "p") as b:
+        b.wait_for("document.getElementById('mode').textContent === 'replay'", 60)
+        s = slide(b, k)
+        assert s["recorded"] == "log: keeper (differs!)" and s["leaf"] != "keeper"
+        assert b.evaluate("document.getElementById('recorded').className") == "mono warn"
+        s = slide(b, k + 1)
+        assert s["recorded"] == f"log: {s['leaf']}"
+        assert b.evaluate("document.getElementById('recorded').className") == "mono"
 
 
 # ---------------------------------------------------------------- what the page was never told of

@@ -100,8 +100,10 @@ def replay_view(args: argparse.Namespace, spec: str, step: Any) -> int:
         source = ReplaySource(rec.snapshots, {"what": f"replay of {args.log}"}, rec.recorded)
     except (OSError, LogError, ValueError) as e:
         raise UsageError(f"{args.log}: {e}") from None
-    differ = sum(
-        1 for s, r in zip(rec.snapshots, rec.recorded, strict=True) if r and r.get("leaf") != s.leaf
+    differ = sum(  # a log without decision records (older ones) says nothing of the leaf
+        1
+        for s, r in zip(rec.snapshots, rec.recorded, strict=True)
+        if r and r.get("leaf", s.leaf) != s.leaf
     )
     say(
         f"replayed {len(rec.snapshots)} frames of {args.log} through {spec}: "

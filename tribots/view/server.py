@@ -165,24 +165,49 @@ class ViewServer:
         ) as server:
             self.port = server.sockets[0].getsockname()[1]
             self._ready.set()
-            pacer = Pacer(self.period, self.clock)
-            while not self._stop.is_set():
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._stop.wait(), max(pacer.wait(), 0.001))
-                if self._stop.is_set():
-                    break
-                if pacer.due():
-                    self._broadcast()
+            await self._send_loop(Pacer(self.period, self.clock))
 
-    def _broadcast(self) -> None:
+    async def _send_loop(self, pacer: Pacer) -> None:
+        """Once a send is due: the source's newest messages, or, if it has none yet, wait for
+        its next (a live source wakes us at its next publish) or a period, and look again."""
+        loop, stop, fresh = asyncio.get_running_loop(), self._stop, asyncio.Event()
+        notify = getattr(self.source, "notify", None)
+
+        def wake() -> None:  # on the loop's thread
+            with contextlib.suppress(RuntimeError):  # the server's loop already closed
+                loop.call_soon_threadsafe(fresh.set)
+
+        while not stop.is_set():
+            if pacer.wait() > 0:
+                await self._until(stop, pacer.wait())
+                continue
+            fresh.clear()
+            if callable(notify):
+                notify(wake)  # before looking: a publish in between still wakes us
+            if self._broadcast():
+                pacer.due()
+            else:
+                await self._until(fresh, self.period)
+
+    async def _until(self, event: asyncio.Event, timeout: float) -> None:
+        """Until ``event`` or the stop is set, or ``timeout`` passes."""
+        waits = {asyncio.ensure_future(e.wait()) for e in {event, self._stop}}
+        _, pending = await asyncio.wait(waits, timeout=max(timeout, 0.001),
+                                        return_when=asyncio.FIRST_COMPLETED)  # fmt: skip
+        for w in pending:
+            w.cancel()
+
+    def _broadcast(self) -> bool:
+        """The source's new messages to every client; False if it had none."""
         extra = {"dropped": self.counts["dropped"], "clients": len(self._clients)}
         msgs = self.source.poll(extra)
         if not msgs:
-            return
+            return False
         self.counts["broadcasts"] += 1
         for box in self._clients:
             for kind, text in msgs:
                 self._offer(box, kind, text)
+        return True
 
     def _offer(self, box: Outbox, kind: str, text: str) -> None:
         before = box.dropped

@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["TIMING_WINDOW", "Snapshot", "encode_tick", "encode_tree", "plain"]
+__all__ = ["TIMING_WINDOW", "Snapshot", "encode_tick", "encode_tree", "percentile", "plain"]
 
 TIMING_WINDOW = 250
 """Cycles the timing panel's percentiles are over (10 s at 40 ms)."""
@@ -93,23 +93,38 @@ def _cmd(c: Any) -> dict[str, Any] | None:
     return {**_fields(c, ("ax", "ay")), "brake": bool(c.brake), "face": face}
 
 
+def percentile(ordered: list[float], q: float) -> float:
+    """``np.percentile``'s default (linear) of a sorted list, without numpy's ~0.1 ms of
+    overhead per call: the server thread holds the GIL while it encodes, and the loop
+    thread may be waiting for it."""
+    k = (len(ordered) - 1) * q / 100.0
+    lo = math.floor(k)
+    hi = min(lo + 1, len(ordered) - 1)
+    return ordered[lo] + (ordered[hi] - ordered[lo]) * (k - lo)
+
+
+def _ms(v: float) -> float | None:
+    return v * 1e3 if math.isfinite(v) else None
+
+
 def _timing(st: Any) -> dict[str, Any] | None:
     if st is None:
         return None
-    recent = np.asarray(st.compute[-TIMING_WINDOW:], dtype=np.float64) * 1e3
+    recent = st.compute[-TIMING_WINDOW:]  # seconds, Python floats
     out: dict[str, Any] = {
         "cycles": int(st.timed),
         "overruns": int(st.overruns),
-        "window": int(recent.size),
+        "window": len(recent),
         "mode": "lockstep" if st.lockstep else "realtime",
-        "period_ms": plain(st.period * 1e3),
+        "period_ms": _ms(st.period),
     }
-    if recent.size:
-        out["last_ms"] = plain(float(recent[-1]))
-        out["p50_ms"] = plain(float(np.percentile(recent, 50)))
-        out["p99_ms"] = plain(float(np.percentile(recent, 99)))
-        out["max_ms"] = plain(float(recent.max()))
-        out["recent_ms"] = [round(float(v), 3) for v in recent[-SPARK:]]
+    if len(recent):
+        ordered = sorted(recent)
+        out["last_ms"] = _ms(recent[-1])
+        out["p50_ms"] = _ms(percentile(ordered, 50))
+        out["p99_ms"] = _ms(percentile(ordered, 99))
+        out["max_ms"] = _ms(ordered[-1])
+        out["recent_ms"] = [round(v * 1e3, 3) for v in recent[-SPARK:] if math.isfinite(v)]
     return out
 
 
