@@ -162,26 +162,17 @@ def test_the_slot_keeps_the_newest_and_counts_the_superseded():
     assert pub.take() is None and pub.published == 6
 
 
-def test_the_next_publish_wakes_a_waiting_server_once():
-    pub, loop, woken = Publisher(), fake_loop(), []
-    pub(snap().frame, world(), DriveCommand.stop(), loop)
-    pub.on_publish = lambda: woken.append(pub.published)
-    pub(snap().frame, world(), DriveCommand.stop(), loop)
-    pub(snap().frame, world(), DriveCommand.stop(), loop)
-    assert woken == [2] and pub.on_publish is None
-
-
-def test_a_due_send_goes_at_the_next_publish_not_a_period_later():
+def test_a_due_send_goes_soon_after_the_next_publish_not_a_period_later():
     """The server encodes just after the loop's cycle (while the loop sleeps), not at a
-    moment of its own: with a period of an hour on a clock that stands still, only the
-    publish's wake-up can make it send."""
+    moment of its own: with a period of an hour on a clock that stands still, only its
+    looking again while due can make it send."""
     pub = Publisher()
     clock = Clock()
     server = ViewServer(LiveSource(pub), port=0, period=3600.0, clock=clock)
     loop = fake_loop(tree())
     with server, connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10) as c:
         assert json.loads(c.recv(timeout=30))["type"] == "tree"
-        assert wait_until(lambda: pub.on_publish is not None)  # it waits for a cycle
+        assert wait_until(lambda: server.stats()["connected"] == 1)
         pub(snap(x=3.0).frame, world(3.0), DriveCommand.stop(), loop)
         msgs = [json.loads(c.recv(timeout=30)) for _ in range(2)]
         assert [m["type"] for m in msgs] == ["tree", "tick"]

@@ -5,14 +5,8 @@ Publishing is one small tuple of references and one attribute store (atomic unde
 no lock, no copy, no encoding, never a wait. The server takes the newest snapshot when it is
 ready for one; those it never saw are *superseded* and counted, never queued. The tree's
 objects must not change a trace after its tick (each tick makes a new one).
-
-When a send is due and nothing new has come, the server asks to be woken by the next publish
-(:attr:`Publisher.on_publish`, once): it then encodes just after the loop's cycle, while the
-loop sleeps until its next deadline, instead of at a moment of its own that may fall in the
-loop's next cycle (both need the GIL).
 """
 
-from collections.abc import Callable
 from typing import Any
 
 from tribots.view.snapshot import Snapshot
@@ -32,8 +26,6 @@ class Publisher:
         """Snapshots the server took (server thread only)."""
         self.superseded = 0
         """Snapshots overwritten before the server took them (server thread only)."""
-        self.on_publish: Callable[[], None] | None = None
-        """Called at the next publish, then cleared: the server waiting for a new cycle."""
         self._slot: Snapshot | None = None
         self._last_n = -1
 
@@ -54,10 +46,6 @@ class Publisher:
             loop.stats,
         )
         self.published += 1
-        wake = self.on_publish
-        if wake is not None:
-            self.on_publish = None
-            wake()
 
     def take(self) -> Snapshot | None:
         """The newest snapshot if the server has not had it yet, else None."""

@@ -34,6 +34,8 @@ __all__ = ["DEFAULT_PORT", "PERIOD_S", "ViewServer"]
 DEFAULT_PORT = 8766
 PERIOD_S = 0.05
 """Sends at most every 50 ms: 20 updates a second, at least the 10 the page needs."""
+POLL_S = 0.002
+"""While a send is due and nothing new has come: how often the source is looked at."""
 SEND_TIMEOUT_S = 2.0
 MAX_INCOMING = 1024
 SEND_BUFFER = 64 * 1024
@@ -168,34 +170,25 @@ class ViewServer:
             await self._send_loop(Pacer(self.period, self.clock))
 
     async def _send_loop(self, pacer: Pacer) -> None:
-        """Once a send is due: the source's newest messages, or, if it has none yet, wait for
-        its next (a live source wakes us at its next publish) or a period, and look again."""
-        loop, stop, fresh = asyncio.get_running_loop(), self._stop, asyncio.Event()
-        notify = getattr(self.source, "notify", None)
-
-        def wake() -> None:  # on the loop's thread
-            with contextlib.suppress(RuntimeError):  # the server's loop already closed
-                loop.call_soon_threadsafe(fresh.set)
-
+        """Once a send is due: the source's newest messages, or, if it has none yet, a look
+        again every :data:`POLL_S`. A live loop's cycle is then encoded just after it was
+        published, while the loop sleeps until its next deadline, not at a moment of the
+        server's own that may fall in the loop's next cycle (both need the GIL); and the
+        loop's publish stays a store, with no wake-up call (whose system call would hand the
+        GIL to this thread for its encoding)."""
+        stop = self._stop
         while not stop.is_set():
             if pacer.wait() > 0:
                 await self._until(stop, pacer.wait())
-                continue
-            fresh.clear()
-            if callable(notify):
-                notify(wake)  # before looking: a publish in between still wakes us
-            if self._broadcast():
+            elif self._broadcast():
                 pacer.due()
             else:
-                await self._until(fresh, self.period)
+                await self._until(stop, POLL_S)
 
     async def _until(self, event: asyncio.Event, timeout: float) -> None:
-        """Until ``event`` or the stop is set, or ``timeout`` passes."""
-        waits = {asyncio.ensure_future(e.wait()) for e in {event, self._stop}}
-        _, pending = await asyncio.wait(waits, timeout=max(timeout, 0.001),
-                                        return_when=asyncio.FIRST_COMPLETED)  # fmt: skip
-        for w in pending:
-            w.cancel()
+        """Until ``event`` is set or ``timeout`` passes."""
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(event.wait(), max(timeout, 0.0005))
 
     def _broadcast(self) -> bool:
         """The source's new messages to every client; False if it had none."""

@@ -7,7 +7,6 @@ every client as the same text. ``hello`` and ``request`` get the client's own ``
 """
 
 import json
-from collections.abc import Callable
 from typing import Any
 
 from tribots.view.publisher import Publisher
@@ -49,10 +48,6 @@ class LiveSource:
         self._tick_text = dumps(encode_tick(s, {"view": {**extra, **self.publisher.counts()}}))
         out.append(("tick", self._tick_text))
         return out
-
-    def notify(self, wake: Callable[[], None]) -> None:
-        """``wake()`` (from the loop's thread) when the next cycle is published."""
-        self.publisher.on_publish = wake
 
     def hello(self, session: dict[str, Any] | None = None) -> list[tuple[str, str]]:
         """What a client that just connected gets first."""
