@@ -22,7 +22,7 @@ from tribots.runtime.cycle_stats import CycleStats
 from tribots.view.outbox import Outbox
 from tribots.view.pacing import Pacer
 from tribots.view.publisher import Publisher
-from tribots.view.server import MAX_INCOMING, ViewServer
+from tribots.view.server import MAX_INCOMING, PERIOD_S, ViewServer
 from tribots.view.snapshot import Snapshot, encode_tick, encode_tree, percentile, plain
 from tribots.view.sources import LiveSource, ReplaySource, dumps
 
@@ -223,6 +223,18 @@ def test_sends_at_most_once_per_period_at_the_boundary():
     assert p.due()
     with pytest.raises(ValueError):
         Pacer(0.0, c)
+
+
+def test_a_live_run_is_sent_at_least_ten_times_a_second_and_at_most_twenty():
+    """The server sends a cycle at the first publish once a send is due: at 25 cycles a
+    second, the page gets 20 updates a second (the issue asks for at least 10)."""
+    c = Clock()
+    p = Pacer(PERIOD_S, c)
+    sends = 0
+    for k in range(250):  # 10 s of 40 ms cycles
+        c.t = k * 0.04
+        sends += p.due()
+    assert 10 * 10 <= sends <= 20 * 10 + 1
 
 
 def test_the_outbox_keeps_one_of_each_type_and_counts_what_it_drops():

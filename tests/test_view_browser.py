@@ -57,6 +57,8 @@ def test_the_page_shows_what_the_run_recorded(tmp_path):
                 if not samples or s["seq"] != samples[-1]["seq"]:
                     samples.append(s)
                 time.sleep(0.15)
+            # the page's own count of the updates it got in the last second
+            b.wait_for("Number(document.getElementById('rate').textContent) >= 10", 120)
             assert b.evaluate("document.getElementById('errors').textContent") == ""
         rc, out = run.interrupt()
     assert rc == 130, "".join(run.lines)
