@@ -93,6 +93,7 @@ READ_REPLAY = """JSON.stringify({
   robot: document.getElementById('robot-pos').textContent,
   recorded: document.getElementById('recorded').textContent,
   play: document.getElementById('play').textContent,
+  inControl: [...document.querySelectorAll('#tree .node.leaf')].map(e => e.dataset.name),
 })"""
 
 
@@ -136,6 +137,7 @@ def test_a_replay_shows_the_logged_frame_the_slider_is_at(tmp_path, run_log):
                 x, y = (float(v) for v in s["robot"].split(","))
                 assert (x, y) == pytest.approx(m["truth"]["robot"][:2], abs=0.0005 + 1e-9), s
                 assert s["t"] == f"{m['t']:.3f} s" and s["rt"].startswith(f"t {m['t']:.2f} of ")
+                assert s["inControl"] == [s["leaf"]]  # the tree of that cycle's episode
                 if m["seq"] in leaf:  # the log's decision, and the re-run's the same
                     assert s["leaf"] == leaf[m["seq"]]
                     assert s["recorded"] == f"log: {leaf[m['seq']]}", s
