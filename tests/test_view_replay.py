@@ -63,7 +63,15 @@ def test_each_step_is_the_logged_frame_and_decides_as_the_run_did(run_log, recor
             if not s.cmd.brake:
                 assert (r["cmd"]["ax"], r["cmd"]["ay"]) == pytest.approx((s.cmd.ax, s.cmd.ay))
         assert s.world is not None and s.trace is not None and s.root is not None
-    assert sum(r is None for r in rec) <= 3
+    # none for the idle frames before the first reset (one or two: the controller's first
+    # command may answer the simulator's first frame before the reset is sent) and for each
+    # of the two episodes' last frames
+    records = read_log(run_log).records
+    first_reset = next(i for i, r in enumerate(records) if r["k"] == "reset")
+    idle = sum(r["k"] == "frame" for r in records[:first_reset])
+    assert 1 <= idle <= 2
+    assert [i for i, r in enumerate(rec) if r is None][:idle] == list(range(idle))
+    assert sum(r is None for r in rec) == idle + 2
     # a new tree each episode: the idle frame's, then the run's two
     roots = [i for i, s in enumerate(ss) if i == 0 or s.root is not ss[i - 1].root]
     assert len(roots) == 3
