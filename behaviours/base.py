@@ -35,6 +35,7 @@ __all__ = [
     "Behaviour",
     "Passed",
     "Trace",
+    "Verdict",
     "ball_usable",
     "PACKAGE_PREFIX",
     "describe_path",
@@ -161,6 +162,16 @@ class Passed:
     reason: str
 
 
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    """What the verifier said of one option's command in one tick (the order tried)."""
+
+    name: str
+    ok: bool
+    reason: str
+    """``passed``, or why it was rejected (``...; used as the fallback`` if used anyway)."""
+
+
 @dataclass(slots=True)
 class Trace:
     """What one arbitrator decided in one tick; ``sub`` is the chosen option's own trace when
@@ -179,6 +190,8 @@ class Trace:
     previous: str | None = None
     passed: list[Passed] = field(default_factory=list)
     sub: "Trace | None" = None
+    verified: list[Verdict] = field(default_factory=list)
+    """The verifier's verdict on each command asked this tick, in the order asked."""
 
     @property
     def path(self) -> list[str]:
@@ -215,6 +228,9 @@ class Trace:
             out.append(f"{head}: {tr.reason}")
             for p in tr.passed:
                 out.append(f"    passed over {p.name}: {p.reason}")
+            for v in tr.verified:
+                if not v.ok:
+                    out.append(f"    command of {v.name} rejected: {v.reason}")
         return out
 
     def to_dict(self) -> dict:
@@ -227,6 +243,7 @@ class Trace:
             "previous": self.previous,
             "passed": [{"name": p.name, "reason": p.reason} for p in self.passed],
             "sub": self.sub.to_dict() if self.sub is not None else None,
+            "verified": [{"name": v.name, "ok": v.ok, "reason": v.reason} for v in self.verified],
         }
 
 

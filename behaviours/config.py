@@ -59,8 +59,33 @@ MAX_DEPTH = 64
 """The most levels a tree may have, root and leaves included (the default tree has 3)."""
 
 FLAGS = ("non_interruptible",)
-"""Keys of a behaviour table that are flags of its place in the parent, not parameters."""
+"""Keys of a behaviour table that are flags of its place in any parent, not parameters; an
+arbitrator type says which more it takes in its ``OPTION_FLAGS`` (``fallback``,
+``hold_out``; a cost arbitrator's ``cost``, a random one's ``weight``)."""
 RESERVED = ("type", "options", *FLAGS)
+
+
+def option_flags(factory: object) -> dict[str, type]:
+    """The flags an arbitrator type takes for its options (name -> type)."""
+    flags = getattr(factory, "OPTION_FLAGS", None)
+    return dict(flags) if isinstance(flags, dict) else {f: bool for f in FLAGS}
+
+
+def _check_flag(key: str, kind: type, value: object) -> str | None:
+    """None if ``value`` fits the flag, else what it must be."""
+    if kind is bool:
+        return None if isinstance(value, bool) else "true or false"
+    if kind is float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        return None if ok and math.isfinite(value) and value >= 0 else "a number >= 0"
+    if kind is str:
+        return None if isinstance(value, str) and value else "a non-empty string"
+    if isinstance(kind, tuple):  # e.g. (float, str): a number or a name
+        for k in kind:
+            if _check_flag(key, k, value) is None:
+                return None
+        return " or ".join(filter(None, (_check_flag(key, k, None) for k in kind)))
+    return None
 
 
 class ConfigError(ValueError):
@@ -77,6 +102,8 @@ class Node:
     options: list["Node"] = field(default_factory=list)
     non_interruptible: bool = False
     where: str = ""
+    flags: dict[str, object] = field(default_factory=dict)
+    """Its flags in the parent's list besides ``non_interruptible`` (fallback, cost ...)."""
     """The table it comes from, for messages (``[behaviours.catch]``)."""
 
     def walk(self):
@@ -209,7 +236,7 @@ class TreeConfig:
         if missing:
             raise self._error(node, f"{node.type} needs the parameter(s) {', '.join(missing)}")
         if node.options:
-            children = [(self._build(o, defaults), o.non_interruptible) for o in node.options]
+            children = [(self._build(o, defaults), o) for o in node.options]
             kwargs["options"] = []
         try:
             b = factory(name=node.name, **kwargs)
@@ -222,8 +249,11 @@ class TreeConfig:
         if node.options:
             if not hasattr(b, "add"):
                 raise self._error(node, f"{node.type} takes options but has no add()")
-            for child, flag in children:
-                b.add(child, non_interruptible=flag)
+            for child, o in children:
+                try:
+                    b.add(child, non_interruptible=o.non_interruptible, **o.flags)
+                except (ValueError, TypeError) as e:
+                    raise self._error(o, f"as an option of {node.name!r}: {e}") from None
         return b
 
     def _value(self, node: Node, bt: BehaviourType, key: str, value: object, ann: object):
@@ -300,7 +330,9 @@ def loads_config(
 
     used: set[str] = set()
 
-    def node(name: str, table: dict, where: str, parents: tuple[str, ...]) -> Node:
+    def node(
+        name: str, table: dict, where: str, parents: tuple[str, ...], pflags: dict | None = None
+    ) -> Node:
         tname = table.get("type", name if where != "[tree]" else "priority")
         if not isinstance(tname, str):
             raise err(where, f"'type' must be a string, got {tname!r}")
@@ -325,21 +357,32 @@ def loads_config(
             raise err(where, f"'non_interruptible' must be true or false, got {flag!r}")
         if flag and where == "[tree]":
             raise err(where, "the root has no parent: 'non_interruptible' means nothing here")
-        unknown = sorted(set(table) - set(RESERVED) - params)
+        pflags = pflags or {}
+        flags = {}
+        for k, kind in pflags.items():
+            if k in FLAGS or k not in table:
+                continue
+            must = _check_flag(k, kind, table[k])
+            if must is not None:
+                raise err(where, f"{k!r} must be {must}, got {table[k]!r}")
+            flags[k] = table[k]
+        unknown = sorted(set(table) - set(RESERVED) - set(pflags) - params)
         if unknown:
             takes = ", ".join(sorted(params)) or "no parameters"
             raise err(
                 where,
                 f"unknown parameter {unknown[0]!r} for behaviour type {tname!r} (it takes: "
-                f"{takes}; and the keys {', '.join(RESERVED)})",
+                f"{takes}; and the keys "
+                f"{', '.join([*RESERVED, *(k for k in pflags if k not in RESERVED)])})",
             )
         n = Node(
             name,
             tname,
-            {k: v for k, v in table.items() if k not in RESERVED},
+            {k: v for k, v in table.items() if k not in RESERVED and k not in pflags},
             [],
             flag,
             where,
+            flags,
         )
         opts = table.get("options")
         if composite:
@@ -362,7 +405,9 @@ def loads_config(
                     )
                 used.add(o)
                 sub = tables.get(o, {})
-                n.options.append(node(o, sub, f"[behaviours.{o}]", (*parents, name)))
+                n.options.append(
+                    node(o, sub, f"[behaviours.{o}]", (*parents, name), option_flags(bt.load()))
+                )
         elif opts is not None:
             raise err(where, f"{tname} is not an arbitrator: it takes no 'options'")
         return n

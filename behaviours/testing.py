@@ -14,7 +14,10 @@ import math
 from behaviours.base import Behaviour
 from tribots.core.types import BallState, DriveCommand, RobotState, WorldState
 
-__all__ = ["Scripted", "rolling_at_robot", "world"]
+__all__ = ["HOOKS", "Raising", "Scripted", "rolling_at_robot", "world"]
+
+HOOKS = ("invocation", "commitment", "command", "gain_control", "lose_control")
+"""The hooks an arbitrator calls on a behaviour (what :class:`Raising` can break)."""
 
 
 def world(
@@ -98,3 +101,64 @@ class Scripted(Behaviour):
     def in_control(self) -> bool:
         """Gained control more recently than it lost it."""
         return self.gains - self.losses == 1
+
+
+class Raising(Scripted):
+    """A :class:`Scripted` behaviour that raises in one hook (a plug-in's bug), to test that a
+    tree goes on without it; ``calls`` counts the calls of that hook.
+
+    Args:
+        name: its name in the tree
+        hook: the hook that raises, one of :data:`HOOKS`
+        tag: the acceleration ``ax`` it commands when it does not raise
+        inv: invocation answer (when ``hook`` is not ``invocation``)
+        com: commitment answer (None: the same as ``inv``)
+        exc: the exception raised (a class or an instance)
+    """
+
+    kind = "raising"
+
+    def __init__(
+        self,
+        name: str,
+        hook: str = "command",
+        tag: float = 0.0,
+        inv: bool = True,
+        com: bool | None = None,
+        exc: type[Exception] | Exception = ValueError,
+    ) -> None:
+        if hook not in HOOKS:
+            raise ValueError(f"hook must be one of {', '.join(HOOKS)}, got {hook!r}")
+        super().__init__(name, tag, inv, com)
+        self.hook = hook
+        self.exc = exc
+        self.calls = 0
+        self.armed = True
+        """Raise (False: behave as the Scripted it is)."""
+
+    def _maybe_raise(self, hook: str) -> None:
+        if hook == self.hook:
+            self.calls += 1
+            if self.armed:
+                e = self.exc
+                raise e if isinstance(e, Exception) else e(f"{self.name} broke in {hook}")
+
+    def invocation(self, world: WorldState) -> bool:
+        self._maybe_raise("invocation")
+        return super().invocation(world)
+
+    def commitment(self, world: WorldState) -> bool:
+        self._maybe_raise("commitment")
+        return super().commitment(world)
+
+    def command(self, world: WorldState) -> DriveCommand:
+        self._maybe_raise("command")
+        return super().command(world)
+
+    def gain_control(self, world: WorldState) -> None:
+        super().gain_control(world)
+        self._maybe_raise("gain_control")
+
+    def lose_control(self, world: WorldState) -> None:
+        super().lose_control(world)
+        self._maybe_raise("lose_control")

@@ -16,7 +16,8 @@ Usage::
 
 from collections import Counter
 
-from behaviours.base import Behaviour, Trace
+from behaviours.base import Behaviour, Trace, finite_command
+from behaviours.failures import FailureLog, Raised, share_failures
 from tribots.core.types import DriveCommand, WorldState
 
 __all__ = ["FORCED_STOP", "LeafUsage", "TreeTicker"]
@@ -53,12 +54,20 @@ class TreeTicker:
     """Ticks ``root`` once per control cycle and owns its control: the root gains control on
     the first tick and loses it on :meth:`stop`.
 
+    The root's own hooks are guarded too (:mod:`behaviours.failures`): a root that raises, or
+    answers with anything but a finite ``DriveCommand``, commands a stop for that tick.
+
     Args:
         root: the tree (usually an arbitrator; any behaviour will do)
+        failures: where the tree's exceptions are counted (a runner passes one log to the
+            tickers of all its episodes); default: a new one
     """
 
-    def __init__(self, root: Behaviour) -> None:
+    def __init__(self, root: Behaviour, failures: FailureLog | None = None) -> None:
         self.root = root
+        self.failures = failures if failures is not None else FailureLog()
+        """Exceptions raised by the tree's behaviours, per behaviour."""
+        share_failures(root, self.failures)
         self.usage = LeafUsage()
         """Which leaf was in control, tick by tick."""
         self.trace: Trace | None = None
@@ -73,11 +82,16 @@ class TreeTicker:
         """The root's command in ``world``; the first tick hands the root control."""
         root = self.root
         if not self.in_control:
-            root.gain_control(world)
+            self.failures.call(root.name, "gain_control", root.gain_control, world)
             self.in_control = True
-        cmd = root.command(world)
-        self.trace = getattr(root, "last_trace", None)
-        self.leaf = (self.trace.leaf if self.trace is not None else root.name) or FORCED_STOP
+        cmd = self.failures.call(root.name, "command", root.command, world)
+        if isinstance(cmd, Raised):  # the root itself raised: no decision this tick
+            self.trace, self.leaf, cmd = None, FORCED_STOP, DriveCommand.stop()
+        else:
+            self.trace = getattr(root, "last_trace", None)
+            self.leaf = (self.trace.leaf if self.trace is not None else root.name) or FORCED_STOP
+            if not finite_command(cmd):
+                cmd = DriveCommand.stop()
         self.usage.count(self.leaf)
         self._last_world = world
         return cmd
@@ -90,4 +104,4 @@ class TreeTicker:
         self.in_control = False
         w = world if world is not None else self._last_world
         assert w is not None
-        self.root.lose_control(w)
+        self.failures.call(self.root.name, "lose_control", self.root.lose_control, w)

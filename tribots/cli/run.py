@@ -244,6 +244,9 @@ def summary_text(d: dict) -> str:
             ran = ", ".join(f"{k} {v}" for k, v in u["episodes"].items())
             line += f"; ran in (episodes): {ran}; {u['switches_per_episode']:.1f} switches/episode"
         lines.append(line)
+    if d.get("behaviour_failures"):
+        raised = ", ".join(f"{k} {v}" for k, v in d["behaviour_failures"].items())
+        lines.append(f"behaviours that raised (each a failed check, traceback logged): {raised}")
     lines += _truth_lines(d)
     lines.append(_timing_line(tm))
     st = d.get("robot_stopped") or {}

@@ -347,6 +347,7 @@ def run_job(
             finally:
                 stats = loop.stats
                 hook.idle()
+                data["behaviour_failures"] = dict(controller.failures.counts.most_common())
             data["interrupted"] = stop.requested
         except (KeyboardInterrupt, Interrupted):
             data["interrupted"] = True

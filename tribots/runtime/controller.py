@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from behaviours.base import Behaviour, drive_acceleration
+from behaviours.failures import FailureLog
 from behaviours.ticker import FORCED_STOP, TreeTicker
 from tribots.core.constants import CYCLE_DT
 from tribots.core.planner import check_lookahead
@@ -204,7 +205,9 @@ class Controller:
         self._wm_config = self.config.world_model_config()
         self._spare: tuple[Any, Behaviour] | None = None
         self.wm, self.tree = self._build()
-        self.ticker = TreeTicker(self.tree)
+        self.failures = FailureLog()
+        """Exceptions of the behaviours, per behaviour, over every episode's tree."""
+        self.ticker = TreeTicker(self.tree, self.failures)
         """Ticks the tree: control, the decision trace, the leaf in control."""
         self.t_now = math.nan
         """The controller's "now" on the robot's clock at the last decision."""
@@ -227,7 +230,7 @@ class Controller:
         step."""
         self.ticker.stop()
         self.wm, self.tree = self._spare if self._spare is not None else self._build()
-        self.ticker = TreeTicker(self.tree)
+        self.ticker = TreeTicker(self.tree, self.failures)
         self._spare = None
         self._episode_start = True
         self._last_t = -math.inf

@@ -1,0 +1,103 @@
+"""Command verification: each candidate command is checked before an arbitrator uses it.
+
+A verifier is a callable ``(command, world) -> str | None``: None when the command may be
+sent, else why not (the reason goes into the trace). An arbitrator that gets a rejected
+command from an option tries the next option in the same tick (the peer's
+``getAndVerifyCommand``, KIT-MRT/arbitration_graphs). The default, :func:`within_limits`,
+passes a ``DriveCommand`` whose numbers are finite and which a robot takes: each axis of the
+acceleration within :data:`ACC_LIMIT`, what the link carries (``drivers.protocol``'s
+``ACC_MAX_WIRE``; the robot side refuses more, and the driver would brake instead). A larger
+magnitude than the drive's ``a_max`` is not an error: the drive clips it, and the built-in
+behaviours command the reference 4 m/s^2 on a gentler robot too. :func:`within_a_max` is the
+strict one (at most ``A_MAX``), for a tree that wants it.
+
+A tree names another in TOML (``[tree] verifier = "module:callable"``, or on any arbitrator's
+table); an arbitrator without one uses its parent's.
+"""
+
+import math
+from collections.abc import Callable
+
+from tribots.core.callables import ExternalPolicyError, load_callable
+from tribots.core.constants import A_MAX
+from tribots.core.types import DriveCommand, WorldState
+
+__all__ = [
+    "ACC_LIMIT",
+    "A_TOLERANCE",
+    "DEFAULT_VERIFIER",
+    "Verifier",
+    "accept_all",
+    "load_verifier",
+    "within_a_max",
+    "within_limits",
+]
+
+Verifier = Callable[[object, WorldState], "str | None"]
+
+ACC_LIMIT = 20.0
+"""The most acceleration per axis (m/s^2) a command may ask for: what the link carries."""
+
+A_TOLERANCE = 1e-6
+"""Relative slack on the acceleration limit: a command of exactly ``A_MAX`` computed as
+``A_MAX * (cos, sin)`` may come out a rounding error above it."""
+
+DEFAULT_VERIFIER = "behaviours.verification:within_limits"
+
+
+def _finite(command: object) -> str | None:
+    if not isinstance(command, DriveCommand):
+        return f"{command!r} is not a finite DriveCommand"
+    if command.brake:
+        return None
+    ax, ay = command.ax, command.ay
+    try:
+        if not (math.isfinite(ax) and math.isfinite(ay)):
+            return f"{command!r} is not a finite DriveCommand"
+        f = command.face
+        if f is not None and not (math.isfinite(f[0]) and math.isfinite(f[1])):
+            return f"{command!r} is not a finite DriveCommand (face)"
+    except (TypeError, ValueError, IndexError):  # not numbers at all
+        return f"{command!r} is not a finite DriveCommand"
+    return None
+
+
+def within_limits(command: object, world: WorldState) -> str | None:
+    """None for a finite ``DriveCommand`` a robot takes (each axis within ``ACC_LIMIT``; a
+    brake always passes), else why not."""
+    why = _finite(command)
+    if why is not None or command.brake:  # type: ignore[union-attr]
+        return why
+    for axis, a in (("ax", command.ax), ("ay", command.ay)):  # type: ignore[union-attr]
+        if abs(a) > ACC_LIMIT:
+            return f"{axis} = {a:.6g} m/s^2 is beyond the robot's {ACC_LIMIT:g} m/s^2"
+    return None
+
+
+def within_a_max(command: object, world: WorldState) -> str | None:
+    """None for a finite ``DriveCommand`` of at most ``A_MAX`` (a brake always passes)."""
+    why = _finite(command)
+    if why is not None or command.brake:  # type: ignore[union-attr]
+        return why
+    a = math.hypot(command.ax, command.ay)  # type: ignore[union-attr]
+    if a > A_MAX * (1.0 + A_TOLERANCE):
+        return f"acceleration {a:.6g} m/s^2 is above the limit {A_MAX:g} m/s^2"
+    return None
+
+
+def accept_all(command: object, world: WorldState) -> str | None:
+    """The peer's placebo verifier: passes everything (the tree's output is still made a stop
+    if it is not a finite ``DriveCommand``)."""
+    return None
+
+
+def load_verifier(spec: "str | Verifier | None") -> Verifier | None:
+    """A verifier from ``module:callable`` (or a callable as is; None stays None)."""
+    if spec is None or callable(spec):
+        return spec
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"verifier must be 'module:callable', got {spec!r}")
+    try:
+        return load_callable(spec)
+    except ExternalPolicyError as e:
+        raise ValueError(str(e).replace("policy ", "verifier ", 1)) from None
