@@ -58,6 +58,12 @@ class Option:
     """The cost arbitrator's estimator for this option (a number, a callable, a method)."""
     weight: float = 1.0
     """The random arbitrator's weight for this option."""
+    interruptible: bool = False
+    """Cost and random arbitrators: reconsider this option every tick even while it is
+    committed (the peer's ``INTERRUPTABLE``); by default a committed option keeps control."""
+    activation_cost: float = 0.0
+    """The cost arbitrator's extra cost of this option while it is not in control (switching
+    to it must pay off by that much: hysteresis)."""
 
 
 def _why(b: Behaviour, default: str) -> str:
@@ -67,7 +73,10 @@ def _why(b: Behaviour, default: str) -> str:
 class _Tick:
     """What one decision gathers on its way: reasons, verifications, the fallbacks put off."""
 
-    __slots__ = ("prev", "committed", "step1", "passed", "verified", "fallbacks", "tried", "notes")
+    __slots__ = (
+        "prev", "committed", "step1", "passed", "verified", "fallbacks", "tried", "notes",
+        "held",
+    )  # fmt: skip
 
     def __init__(self, prev: int | None) -> None:
         self.prev = prev
@@ -82,6 +91,10 @@ class _Tick:
         """``name: why`` of every option that was tried and failed (for a stop's reason)."""
         self.notes: dict[int, str] = {}
         """Per option, what the policy said of it (its cost, its weight)."""
+        self.held: dict[int, DriveCommand] = {}
+        """Options a policy gave control to and got a passing command from while ordering
+        (the cost arbitrator's estimate needs the command): used, not asked again, if chosen;
+        losing control at the end of the tick if not."""
 
 
 class Arbitrator(Behaviour):
@@ -126,7 +139,9 @@ class Arbitrator(Behaviour):
                 self.add(o)
 
     def _extra_flags(self, o: Option) -> dict[str, Any]:
-        return {}
+        """The flags of ``o`` this kind takes besides the common ones (cost, weight ...)."""
+        common = ("non_interruptible", "fallback", "hold_out")
+        return {k: getattr(o, k) for k in self.OPTION_FLAGS if k not in common}
 
     # -- building ----------------------------------------------------------------------------
 
@@ -236,10 +251,12 @@ class Arbitrator(Behaviour):
 
     def commitment(self, world: WorldState) -> bool:
         c = self.current
-        if c is not None:
-            b = self.options[c].behaviour
-            if self._call(c, "commitment", world, b.commitment, world):
-                return True
+        if c is None:  # nothing under way to go on with (the peer's rule)
+            self.why = "no option in control"
+            return False
+        b = self.options[c].behaviour
+        if self._call(c, "commitment", world, b.commitment, world):
+            return True
         for i in range(len(self.options)):
             if i != c and self._invocable(i, world):
                 return True
@@ -289,6 +306,9 @@ class Arbitrator(Behaviour):
             picked = self._first_passing(self.order(applicable, world, tick), world, tick)
         if picked is None:
             picked = self._fallback(world, tick)
+        for i in tick.held:  # given control to be asked, not chosen: let go again
+            if i != self.current and (picked is None or i != picked[0]):
+                self._lose(i, world)
         return self._finish(world, tick, picked)
 
     def _from_active(self, world: WorldState, tick: _Tick) -> tuple[int, DriveCommand, str] | None:
@@ -369,6 +389,8 @@ class Arbitrator(Behaviour):
     ) -> DriveCommand | None:
         """Option ``i``'s command if it passes (the option then holds control), else None
         (the option does not hold control, and the reason is in ``tick``)."""
+        if i in tick.held:  # asked while ordering: already in control, its command passed
+            return tick.held[i]
         b = self.options[i].behaviour
         was_current = i == self.current
         if not was_current:
@@ -392,6 +414,15 @@ class Arbitrator(Behaviour):
         else:
             self._lose(i, world)
         return None
+
+    def _ask(self, i: int, world: WorldState, tick: _Tick) -> DriveCommand | None:
+        """For a policy that orders by the commands (cost): option ``i``'s command if it
+        passes, the option then held in control for the rest of the tick (:attr:`_Tick.held`);
+        else None, the option not in control and the reason in ``tick``."""
+        cmd = self._try(i, world, tick)
+        if cmd is not None:
+            tick.held[i] = cmd
+        return cmd
 
     def _verify(
         self, name: str, cmd: object, world: WorldState, tick: _Tick, fallback: bool

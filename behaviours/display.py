@@ -11,7 +11,7 @@ import math
 from behaviours.base import Behaviour, Trace
 from tribots.core.types import WorldState
 
-__all__ = ["format_params", "render_tree", "trace_by_node"]
+__all__ = ["format_params", "option_flags", "render_tree", "trace_by_node"]
 
 
 def _fmt(v: object) -> str:
@@ -37,12 +37,33 @@ def trace_by_node(trace: Trace | None) -> dict[str, Trace]:
     return out
 
 
-def _flags(parent: Behaviour | None, b: Behaviour) -> list[str]:
-    flags = []
+def option_flags(parent: Behaviour | None, b: Behaviour) -> list[str]:
+    """The flags of ``b``'s place in ``parent``'s list that differ from the defaults, as
+    words (``non-interruptible``, ``fallback``, ``cost=0.5``, ``weight=2`` ...)."""
+    from behaviours.arbitration import DEFAULT_HOLD_OUT
+
+    takes = getattr(parent, "OPTION_FLAGS", {})
     for o in getattr(parent, "options", ()):
-        if getattr(o, "behaviour", None) is b and getattr(o, "non_interruptible", False):
-            flags.append("non-interruptible")
-    return flags
+        if getattr(o, "behaviour", None) is not b:
+            continue
+        flags = []
+        for word in ("non_interruptible", "interruptible", "fallback"):
+            if getattr(o, word, False):
+                flags.append(word.replace("_", "-"))
+        if "cost" in takes and o.cost is not None:
+            flags.append(f"cost={_fmt(o.cost) if not callable(o.cost) else _name(o.cost)}")
+        if "activation_cost" in takes and o.activation_cost:
+            flags.append(f"activation_cost={_fmt(o.activation_cost)}")
+        if "weight" in takes:
+            flags.append(f"weight={_fmt(float(o.weight))}")
+        if o.hold_out != DEFAULT_HOLD_OUT:
+            flags.append(f"hold_out={_fmt(o.hold_out)}")
+        return flags
+    return []
+
+
+def _name(fn: object) -> str:
+    return getattr(fn, "__qualname__", None) or type(fn).__name__
 
 
 def render_tree(
@@ -57,7 +78,7 @@ def render_tree(
 
     def label(parent: Behaviour | None, b: Behaviour) -> str:
         kind = b.kind or type(b).__name__
-        flags = _flags(parent, b)
+        flags = option_flags(parent, b)
         head = f"{b.name}  [{', '.join([kind, *flags])}]"
         if params:
             p = format_params(b)

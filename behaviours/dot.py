@@ -11,9 +11,12 @@ import inspect
 import re
 
 from behaviours.base import Behaviour
-from behaviours.display import _fmt
+from behaviours.display import _fmt, option_flags
 
 __all__ = ["tree_dot"]
+
+UNORDERED = ("cost", "random")
+"""Arbitrator kinds whose list order is not a priority: their edges carry no rank."""
 
 ARBITRATOR_RULE = (
     "invocable: when an option is",
@@ -105,11 +108,12 @@ def tree_dot(root: Behaviour, params: bool = True, name: str = "tree") -> str:
         lines += _contract(b)
         shape = "box" if kids else "box, style=rounded"
         nodes.append(f"  {nid} [label={_quote(chr(10).join(lines))}, shape={shape}];")
-        flags = {id(o.behaviour): o.non_interruptible for o in getattr(b, "options", ())}
+        ordered = getattr(b, "kind", "") not in UNORDERED
         for i, c in enumerate(kids, 1):
             cid = node_id(c)
-            ni = flags.get(id(c), False)
-            label = f"{i}" + (" non-interruptible" if ni else "")
+            words = option_flags(b, c)
+            ni = "non-interruptible" in words
+            label = " ".join([str(i)] * ordered + words)
             style = ", style=bold" if ni else ""
             edges.append(f"  {nid} -> {cid} [label={_quote(label)}{style}];")
             walk(c)

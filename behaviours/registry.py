@@ -42,6 +42,8 @@ BUILTINS: dict[str, str] = {
     "approach_still_ball": "behaviours.handcoded:ApproachStillBall",
     "face_ball": "behaviours.handcoded:FaceBall",
     "stop": "behaviours.handcoded:Stop",
+    "cost": "behaviours.cost_arbitrator:CostArbitrator",
+    "random": "behaviours.random_arbitrator:RandomArbitrator",
 }
 """Type name -> ``module:attr`` of the built-in behaviours."""
 
