@@ -59,7 +59,8 @@ def load_cost(spec: object, behaviour: Behaviour) -> float | CostEstimator:
         try:
             return load_callable(spec)
         except ExternalPolicyError as e:
-            raise ValueError(str(e).replace("policy ", "cost estimator ", 1)) from None
+            msg = str(e).removeprefix("policy ")
+            raise ValueError(f"cost estimator {msg}") from None
     raise ValueError(f"cost of {behaviour.name!r} must be a number or 'module:callable'")
 
 

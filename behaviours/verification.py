@@ -100,4 +100,6 @@ def load_verifier(spec: "str | Verifier | None") -> Verifier | None:
     try:
         return load_callable(spec)
     except ExternalPolicyError as e:
-        raise ValueError(str(e).replace("policy ", "verifier ", 1)) from None
+        msg = str(e)
+        msg = msg.replace("policy ", "verifier ", 1) if msg.startswith("policy ") else msg
+        raise ValueError(msg if msg.startswith("verifier ") else f"verifier {msg}") from None

@@ -440,3 +440,57 @@ def test_run_survives_a_killed_and_restarted_simulator(tmp_path, capsys):
     assert main(["replay", str(log), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["differ"] == 0 and rep["compared"] > 50
+
+
+# ---------------------------------------------------------------- behaviours that raise
+
+RAISING_TREE = """
+[tree]
+options = ["bad_inv", "bad_com", "bad_gain", "bad_cmd", "bad_lose", "catch", "stop"]
+[behaviours.bad_inv]
+type = "raising"
+hook = "invocation"
+[behaviours.bad_com]
+type = "raising"
+hook = "commitment"
+[behaviours.bad_gain]
+type = "raising"
+hook = "gain_control"
+[behaviours.bad_cmd]
+type = "raising"
+hook = "command"
+[behaviours.bad_lose]
+type = "raising"
+hook = "lose_control"
+com = false       # gives up after one tick: taking control away raises
+[behaviours.catch]
+type = "catch"
+max_angle = 180.0
+"""
+
+
+def test_a_plugin_raising_in_each_hook_leaves_the_robot_driving_under_catch(tmp_path, monkeypatch):
+    """Through the whole stack (a lockstep run against the simulator): five plug-ins above
+    catch, each raising in another hook, each held out 100 s after it raised (so once per
+    episode: a new episode builds a new tree, the count goes on). The controller never dies;
+    the robot reaches the ball under catch; the run's summary counts each behaviour."""
+    from behaviours import registry
+    from tribots.cli.run import summary_text
+
+    monkeypatch.setitem(registry.BUILTINS, "raising", "behaviours.testing:Raising")
+    tree = tmp_path / "raising.toml"
+    text = RAISING_TREE.replace('hook = "', 'hold_out = 100.0\nhook = "')
+    tree.write_text(text)
+    opts = RunOptions(lockstep=True, episodes=2, out=None, tree=str(tree), preset="lattice")
+    d = run_job(opts, say=lambda s: None, warn=lambda s: None)
+    assert d["behaviour_failures"] == {
+        "bad_inv": 2, "bad_com": 2, "bad_gain": 2, "bad_cmd": 2, "bad_lose": 2
+    }  # fmt: skip
+    assert len(d["episode_results"]) == 2
+    for e in d["episode_results"]:
+        assert e["outcome"] in ("intercept", "contact")
+        # two ticks an episode go to a plug-in before it raises (bad_com, bad_lose): the rest
+        # is catch's
+        assert e["usage"]["catch"] >= sum(e["usage"].values()) - 2
+    text = summary_text(d)
+    assert "behaviours that raised (each a failed check, traceback logged): bad_inv 2" in text
