@@ -27,11 +27,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def node_dict(b, parent=None) -> dict:
+    from behaviours.display import option_flags
+
     flag = any(o.behaviour is b and o.non_interruptible for o in getattr(parent, "options", ()))
     return {
         "name": b.name,
         "type": b.kind or type(b).__name__,
         "non_interruptible": flag,
+        "flags": option_flags(parent, b),
         "params": {
             k: (v if isinstance(v, bool | int | float | str) else str(v))
             for k, v in b.parameters().items()
