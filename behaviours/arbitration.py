@@ -37,7 +37,7 @@ from behaviours.failures import FailureLog, Raised
 from behaviours.verification import Verifier, load_verifier, within_limits
 from tribots.core.types import DriveCommand, WorldState
 
-__all__ = ["DEFAULT_HOLD_OUT", "Arbitrator", "Option"]
+__all__ = ["DEFAULT_HOLD_OUT", "Arbitrator", "Option", "Tick"]
 
 DEFAULT_HOLD_OUT = 1.0
 """Seconds (world time) an option that raised is not asked again."""
@@ -70,8 +70,10 @@ def _why(b: Behaviour, default: str) -> str:
     return b.why or default
 
 
-class _Tick:
-    """What one decision gathers on its way: reasons, verifications, the fallbacks put off."""
+class Tick:
+    """What one decision gathers on its way: reasons, verifications, the fallbacks put off;
+    a kind's :meth:`Arbitrator.order` reads and notes in it (``notes``: what it based the
+    order on, shown in the trace)."""
 
     __slots__ = (
         "prev", "committed", "step1", "passed", "verified", "fallbacks", "tried", "notes",
@@ -278,7 +280,7 @@ class Arbitrator(Behaviour):
         """Step 1: keep ``option``, in control and committed, without looking at the others?"""
         return option.non_interruptible
 
-    def order(self, applicable: Iterator[int], world: WorldState, tick: _Tick) -> Iterable[int]:
+    def order(self, applicable: Iterator[int], world: WorldState, tick: Tick) -> Iterable[int]:
         """Step 3: the applicable options (indices, in list order) in the order to try them.
         The default asks them all, then keeps the list order; a kind sorts them, and may note
         per option in ``tick.notes`` what it based the order on."""
@@ -288,18 +290,18 @@ class Arbitrator(Behaviour):
         """Why option ``i`` was passed over while option ``cur`` kept control in step 1."""
         return f"{self.options[cur].behaviour.name} is in control and committed"
 
-    def choice_reason(self, chosen: int, tick: _Tick) -> str:
+    def choice_reason(self, chosen: int, tick: Tick) -> str:
         """Why ``chosen`` took (or kept) control in steps 2-3."""
         return "first applicable in order"
 
-    def unchosen_reason(self, i: int, chosen: int, tick: _Tick) -> str:
+    def unchosen_reason(self, i: int, chosen: int, tick: Tick) -> str:
         """Why option ``i``, applicable or not asked, was passed over for ``chosen``."""
         return f"after {self.options[chosen].behaviour.name} in order"
 
     # -- the decision ------------------------------------------------------------------------
 
     def command(self, world: WorldState) -> DriveCommand:
-        tick = _Tick(self.current)
+        tick = Tick(self.current)
         picked = self._from_active(world, tick)
         if picked is None:
             applicable = self._applicable(world, tick)
@@ -311,7 +313,7 @@ class Arbitrator(Behaviour):
                 self._lose(i, world)
         return self._finish(world, tick, picked)
 
-    def _from_active(self, world: WorldState, tick: _Tick) -> tuple[int, DriveCommand, str] | None:
+    def _from_active(self, world: WorldState, tick: Tick) -> tuple[int, DriveCommand, str] | None:
         """Step 1."""
         c = self.current
         if c is None:
@@ -343,7 +345,7 @@ class Arbitrator(Behaviour):
             self.current = None
             self._lose(c, world)
 
-    def _applicable(self, world: WorldState, tick: _Tick) -> Iterator[int]:
+    def _applicable(self, world: WorldState, tick: Tick) -> Iterator[int]:
         """Step 2, lazily: each applicable option's index, in list order."""
         for i, o in enumerate(self.options):
             if i in tick.passed:  # the option in control whose commitment failed
@@ -364,7 +366,7 @@ class Arbitrator(Behaviour):
                 )
 
     def _first_passing(
-        self, order: Iterable[int], world: WorldState, tick: _Tick
+        self, order: Iterable[int], world: WorldState, tick: Tick
     ) -> tuple[int, DriveCommand, str] | None:
         """Step 3: the first option in ``order`` whose command passes (fallbacks put off)."""
         for i in order:
@@ -376,7 +378,7 @@ class Arbitrator(Behaviour):
                 return i, cmd, self.choice_reason(i, tick)
         return None
 
-    def _fallback(self, world: WorldState, tick: _Tick) -> tuple[int, DriveCommand, str] | None:
+    def _fallback(self, world: WorldState, tick: Tick) -> tuple[int, DriveCommand, str] | None:
         """Step 4."""
         for i in tick.fallbacks:
             cmd = self._try(i, world, tick, fallback=True)
@@ -385,7 +387,7 @@ class Arbitrator(Behaviour):
         return None
 
     def _try(
-        self, i: int, world: WorldState, tick: _Tick, fallback: bool = False
+        self, i: int, world: WorldState, tick: Tick, fallback: bool = False
     ) -> DriveCommand | None:
         """Option ``i``'s command if it passes (the option then holds control), else None
         (the option does not hold control, and the reason is in ``tick``)."""
@@ -415,9 +417,9 @@ class Arbitrator(Behaviour):
             self._lose(i, world)
         return None
 
-    def _ask(self, i: int, world: WorldState, tick: _Tick) -> DriveCommand | None:
+    def _ask(self, i: int, world: WorldState, tick: Tick) -> DriveCommand | None:
         """For a policy that orders by the commands (cost): option ``i``'s command if it
-        passes, the option then held in control for the rest of the tick (:attr:`_Tick.held`);
+        passes, the option then held in control for the rest of the tick (:attr:`Tick.held`);
         else None, the option not in control and the reason in ``tick``."""
         cmd = self._try(i, world, tick)
         if cmd is not None:
@@ -425,7 +427,7 @@ class Arbitrator(Behaviour):
         return cmd
 
     def _verify(
-        self, name: str, cmd: object, world: WorldState, tick: _Tick, fallback: bool
+        self, name: str, cmd: object, world: WorldState, tick: Tick, fallback: bool
     ) -> str | None:
         """None if ``cmd`` may be used (and the verdict noted), else why not."""
         v = self.failures.call(f"{self.name} (verifier)", "verifier", self.verifier, cmd, world)
@@ -441,12 +443,12 @@ class Arbitrator(Behaviour):
         tick.verified.append(Verdict(name, False, reason))
         return f"command rejected: {reason}"
 
-    def _failed(self, i: int, tick: _Tick, why: str) -> None:
+    def _failed(self, i: int, tick: Tick, why: str) -> None:
         tick.passed[i] = why
         tick.tried.append(f"{self.options[i].behaviour.name}: {why}")
 
     def _finish(
-        self, world: WorldState, tick: _Tick, picked: tuple[int, DriveCommand, str] | None
+        self, world: WorldState, tick: Tick, picked: tuple[int, DriveCommand, str] | None
     ) -> DriveCommand:
         opts = self.options
         prev = tick.prev

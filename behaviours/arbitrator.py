@@ -35,7 +35,7 @@ option cannot send NaN to the drive; an option that raises is a failed check
 
 from collections.abc import Iterator
 
-from behaviours.arbitration import Arbitrator, Option, _Tick
+from behaviours.arbitration import Arbitrator, Option, Tick
 from tribots.core.types import WorldState
 
 __all__ = ["Option", "PriorityArbitrator"]
@@ -53,7 +53,7 @@ class PriorityArbitrator(Arbitrator):
 
     kind = "priority"
 
-    def order(self, applicable: Iterator[int], world: WorldState, tick: _Tick) -> Iterator[int]:
+    def order(self, applicable: Iterator[int], world: WorldState, tick: Tick) -> Iterator[int]:
         # already in priority order; asked one at a time, so those below the chosen one are
         # not asked at all
         return applicable
@@ -62,7 +62,7 @@ class PriorityArbitrator(Arbitrator):
         cname = self.options[cur].behaviour.name
         return f"{cname} is non-interruptible" if i < cur else f"below {cname}"
 
-    def choice_reason(self, chosen: int, tick: _Tick) -> str:
+    def choice_reason(self, chosen: int, tick: Tick) -> str:
         prev = tick.prev
         if tick.committed and prev is not None:
             if chosen == prev:
@@ -71,14 +71,8 @@ class PriorityArbitrator(Arbitrator):
                 return f"invocable, and above {self.options[prev].behaviour.name}"
         return "first invocable"
 
-    def unchosen_reason(self, i: int, chosen: int, tick: _Tick) -> str:
+    def unchosen_reason(self, i: int, chosen: int, tick: Tick) -> str:
         top = self.options[chosen].behaviour.name
         if i == tick.prev and tick.committed:
             return f"interrupted by {top}"
         return f"below {top}"
-
-    def parameters(self) -> dict[str, object]:
-        return super().parameters()
-
-
-_ = Option  # re-exported: ``from behaviours.arbitrator import Option``

@@ -25,7 +25,7 @@ import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
-from behaviours.arbitration import Arbitrator, Option, _Tick
+from behaviours.arbitration import Arbitrator, Option, Tick
 from behaviours.base import Behaviour
 from behaviours.failures import Raised
 from tribots.core.callables import ExternalPolicyError, load_callable
@@ -121,7 +121,7 @@ class CostArbitrator(Arbitrator):
             cost += self.options[i].activation_cost
         return float(cost)
 
-    def order(self, applicable: Iterator[int], world: WorldState, tick: _Tick) -> Iterable[int]:
+    def order(self, applicable: Iterator[int], world: WorldState, tick: Tick) -> Iterable[int]:
         priced: list[tuple[float, int]] = []
         fallbacks: list[int] = []
         for i in applicable:
@@ -148,10 +148,10 @@ class CostArbitrator(Arbitrator):
     def kept_reason(self, i: int, cur: int) -> str:
         return f"{self.options[cur].behaviour.name} is in control and committed (not priced)"
 
-    def choice_reason(self, chosen: int, tick: _Tick) -> str:
+    def choice_reason(self, chosen: int, tick: Tick) -> str:
         return f"cheapest applicable ({tick.notes.get(chosen, 'cost ?')})"
 
-    def unchosen_reason(self, i: int, chosen: int, tick: _Tick) -> str:
+    def unchosen_reason(self, i: int, chosen: int, tick: Tick) -> str:
         note = tick.notes.get(i)
         top = self.options[chosen].behaviour.name
         if note is None:

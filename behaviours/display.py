@@ -9,6 +9,7 @@ arbitrator did not need to ask are also probed (``invocable now: yes/no``), side
 import math
 
 from behaviours.base import Behaviour, Trace
+from behaviours.failures import raised_reason
 from tribots.core.types import WorldState
 
 __all__ = ["format_params", "option_flags", "render_tree", "trace_by_node"]
@@ -125,6 +126,9 @@ def render_tree(
 
 def _probe(b: Behaviour, world: WorldState) -> str:
     b.why = ""
-    if b.invocation(world):
-        return "yes"
+    try:
+        if b.invocation(world):
+            return "yes"
+    except Exception as e:  # a plug-in's bug must not stop the printing either
+        return f"no, {raised_reason(e)}"
     return f"no, {b.why}" if b.why else "no"

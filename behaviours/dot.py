@@ -2,9 +2,11 @@
 
 Nodes are behaviours (arbitrators as boxes, leaves as rounded boxes), labelled with name, type
 and parameters; edges go from an arbitrator to its options, labelled 1..n in priority order
-(1 = highest) and drawn left to right in that order. A non-interruptible option's edge is bold
-and says so. Each node also summarises when it may take control (invocation) and keep it
-(commitment): the parameters its docstring names for each, or the arbitrator's rule.
+(1 = highest) and drawn left to right in that order (a cost or random arbitrator's list is no
+priority: its edges carry no rank), with the option's flags (``fallback``, ``cost=...``,
+``weight=...``). A non-interruptible option's edge is bold and says so. Each node also
+summarises when it may take control (invocation) and keep it (commitment): the parameters
+its docstring names for each, or the arbitrator's rule.
 """
 
 import inspect

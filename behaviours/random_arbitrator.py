@@ -18,7 +18,7 @@ import random
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from behaviours.arbitration import Arbitrator, Option, _Tick
+from behaviours.arbitration import Arbitrator, Option, Tick
 from behaviours.base import Behaviour
 from tribots.core.types import WorldState
 
@@ -69,7 +69,7 @@ class RandomArbitrator(Arbitrator):
     def keeps(self, option: Option) -> bool:
         return not option.interruptible
 
-    def order(self, applicable: Iterator[int], world: WorldState, tick: _Tick) -> Iterable[int]:
+    def order(self, applicable: Iterator[int], world: WorldState, tick: Tick) -> Iterable[int]:
         pool = list(applicable)
         weights = {i: self.options[i].weight for i in pool}
         drawn: list[int] = []
@@ -95,10 +95,10 @@ class RandomArbitrator(Arbitrator):
     def kept_reason(self, i: int, cur: int) -> str:
         return f"{self.options[cur].behaviour.name} is in control and committed (no draw)"
 
-    def choice_reason(self, chosen: int, tick: _Tick) -> str:
+    def choice_reason(self, chosen: int, tick: Tick) -> str:
         return f"drawn ({tick.notes.get(chosen, 'weight ?')})"
 
-    def unchosen_reason(self, i: int, chosen: int, tick: _Tick) -> str:
+    def unchosen_reason(self, i: int, chosen: int, tick: Tick) -> str:
         top = self.options[chosen].behaviour.name
         return f"not drawn ({tick.notes.get(i, 'weight ?')}; {top} was)"
 

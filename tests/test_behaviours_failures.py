@@ -272,3 +272,17 @@ def test_in_the_simulator_a_raising_plugin_changes_nothing_but_the_count():
     assert alone.outcome in ("intercept", "contact")  # the robot got to the ball
     # asked once per 0.2 s of the episode (hold-out), raising each time
     assert bad.calls == math.ceil(res.ticks * DT / 0.2 - 1e-9) and bad.gains == bad.losses
+
+
+def test_printing_a_tree_survives_a_behaviour_that_raises():
+    """``tribots tree --world`` probes the options the arbitrator did not ask: a raising one
+    reads as not invocable, with the reason."""
+    from behaviours.display import render_tree
+
+    bad = Raising("bad", "invocation")
+    root = PriorityArbitrator("root", [Scripted("a", 1.0, inv=True), bad])
+    root.command(world())
+    lines = render_tree(root, root.last_trace, world())
+    assert lines[2].endswith(
+        "- below a (invocable now: no, raised ValueError: bad broke in invocation)"
+    )
