@@ -14,7 +14,7 @@ import math
 from behaviours.base import Behaviour
 from tribots.core.types import BallState, DriveCommand, RobotState, WorldState
 
-__all__ = ["HOOKS", "Raising", "Scripted", "rolling_at_robot", "world"]
+__all__ = ["FAULTS", "HOOKS", "BadCommand", "Raising", "Scripted", "rolling_at_robot", "world"]
 
 HOOKS = ("invocation", "commitment", "command", "gain_control", "lose_control")
 """The hooks an arbitrator calls on a behaviour (what :class:`Raising` can break)."""
@@ -162,3 +162,38 @@ class Raising(Scripted):
     def lose_control(self, world: WorldState) -> None:
         super().lose_control(world)
         self._maybe_raise("lose_control")
+
+
+FAULTS = {
+    "nan": DriveCommand(math.nan, 0.0),
+    "inf": DriveCommand(0.0, -math.inf),
+    "huge": DriveCommand(1e6, 0.0),
+    "face_nan": DriveCommand(1.0, 0.0, face=(math.nan, 0.0)),
+    "not_a_command": None,
+}
+"""What :class:`BadCommand` commands, by name."""
+
+
+class BadCommand(Scripted):
+    """A :class:`Scripted` behaviour whose command is wrong (a plug-in's bug that does not
+    raise), to test that the verifier hands over to the next option.
+
+    Args:
+        name: its name in the tree
+        fault: one of :data:`FAULTS` (``nan``, ``inf``, ``huge``, ``face_nan``,
+            ``not_a_command``)
+        inv: invocation answer
+        com: commitment answer (None: the same as ``inv``)
+    """
+
+    kind = "bad_command"
+
+    def __init__(self, name: str, fault: str = "nan", inv: bool = True, com: bool | None = None):
+        if fault not in FAULTS:
+            raise ValueError(f"fault must be one of {', '.join(FAULTS)}, got {fault!r}")
+        super().__init__(name, 0.0, inv, com)
+        self.fault = fault
+
+    def command(self, world: WorldState) -> DriveCommand:
+        super().command(world)
+        return FAULTS[self.fault]  # type: ignore[return-value]

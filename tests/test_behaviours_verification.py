@@ -11,7 +11,7 @@ from behaviours.arbitrator import PriorityArbitrator
 from behaviours.base import Trace
 from behaviours.config import ConfigError, loads_config
 from behaviours.registry import BehaviourType, behaviour_types
-from behaviours.testing import Scripted, world
+from behaviours.testing import FAULTS, BadCommand, Scripted, world
 from behaviours.ticker import FORCED_STOP, TreeTicker
 from behaviours.verification import ACC_LIMIT, accept_all, within_a_max, within_limits
 from drivers.protocol import ACC_MAX_WIRE
@@ -232,3 +232,18 @@ def test_verifier_and_fallback_in_a_tree_file():
 def test_tree_file_errors_name_the_table(edit, message):
     with pytest.raises(ConfigError, match=message):
         loads_config(TREE.replace(*edit), types_=TYPES).build()
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_every_fault_of_the_bad_command_double_is_rejected(fault):
+    bad = BadCommand("bad", fault, inv=True)
+    ticker = TreeTicker(
+        PriorityArbitrator("root", [Option(bad, True), Scripted("low", 2.0, inv=True)])
+    )
+    assert [ticker.tick(world(t=k * 0.04)).ax for k in range(3)] == [2.0] * 3
+    assert bad.commands == 3 and not bad.in_control
+
+
+def test_the_bad_command_double_is_checked():
+    with pytest.raises(ValueError, match="fault must be one of"):
+        BadCommand("x", "subtle")

@@ -494,3 +494,31 @@ def test_a_plugin_raising_in_each_hook_leaves_the_robot_driving_under_catch(tmp_
         assert e["usage"]["catch"] >= sum(e["usage"].values()) - 2
     text = summary_text(d)
     assert "behaviours that raised (each a failed check, traceback logged): bad_inv 2" in text
+
+
+def test_a_plugin_commanding_nan_leaves_the_robot_driving_under_catch(tmp_path, monkeypatch):
+    """Through the whole stack: a non-interruptible plug-in above catch whose every command
+    is NaN. Before verification the robot stopped every tick while it kept control; now its
+    command is rejected each tick and the episodes go as the tree without it plays them."""
+    from behaviours import registry
+
+    monkeypatch.setitem(registry.BUILTINS, "bad_command", "behaviours.testing:BadCommand")
+    tail = "[behaviours.catch]\ntype = 'catch'\nmax_angle = 180.0\n"
+    trees = {
+        "nan": "[tree]\noptions = ['nan', 'catch', 'stop']\n"
+        "[behaviours.nan]\ntype = 'bad_command'\nfault = 'nan'\nnon_interruptible = true\n",
+        "plain": "[tree]\noptions = ['catch', 'stop']\n",
+    }
+    runs = {}
+    for name, text in trees.items():
+        tree = tmp_path / f"{name}.toml"
+        tree.write_text(text + tail)
+        opts = RunOptions(lockstep=True, episodes=2, out=None, tree=str(tree), preset="lattice")
+        runs[name] = run_job(opts, say=lambda s: None, warn=lambda s: None)
+    got, plain = runs["nan"]["episode_results"], runs["plain"]["episode_results"]
+    assert len(got) == 2
+    for e, p in zip(got, plain, strict=True):
+        assert e["outcome"] in ("intercept", "contact")
+        assert "nan" not in e["usage"] and e["usage"]["catch"] > 0.9 * sum(e["usage"].values())
+        assert (e["outcome"], e["time"], e["usage"]) == (p["outcome"], p["time"], p["usage"])
+    assert runs["nan"]["behaviour_failures"] == {}  # a rejected command is not an exception
