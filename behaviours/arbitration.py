@@ -77,7 +77,7 @@ class Tick:
 
     __slots__ = (
         "prev", "committed", "step1", "passed", "verified", "fallbacks", "tried", "notes",
-        "held",
+        "held", "verifier",
     )  # fmt: skip
 
     def __init__(self, prev: int | None) -> None:
@@ -93,6 +93,8 @@ class Tick:
         """``name: why`` of every option that was tried and failed (for a stop's reason)."""
         self.notes: dict[int, str] = {}
         """Per option, what the policy said of it (its cost, its weight)."""
+        self.verifier: Verifier | None = None
+        """The arbitrator's verifier, looked up once per tick."""
         self.held: dict[int, DriveCommand] = {}
         """Options a policy gave control to and got a passing command from while ordering
         (the cost arbitrator's estimate needs the command): used, not asked again, if chosen;
@@ -210,13 +212,20 @@ class Arbitrator(Behaviour):
     # -- guarded calls -----------------------------------------------------------------------
 
     def _call(self, i: int, hook: str, world: WorldState, fn: Any, *args: Any) -> Any:
-        b = self.options[i].behaviour
-        r = self.failures.call(b.name, hook, fn, *args)
-        if isinstance(r, Raised):
-            self._held[i] = (world.t + self.options[i].hold_out, r.reason)
-        return r
+        """``fn(*args)`` for option ``i``'s ``hook``; if it raised, a :class:`Raised` (falsy),
+        counted, and the option held out (the :class:`FailureLog` rule, inlined: this is the
+        path of every hook of every option, every tick)."""
+        try:
+            return fn(*args)
+        except Exception as e:  # the point: any exception of a behaviour is contained
+            o = self.options[i]
+            r = self.failures.record(o.behaviour.name, hook, e)
+            self._held[i] = (world.t + o.hold_out, r.reason)
+            return r
 
     def _held_out(self, i: int, world: WorldState) -> str | None:
+        if not self._held:
+            return None
         h = self._held.get(i)
         if h is None:
             return None
@@ -430,9 +439,13 @@ class Arbitrator(Behaviour):
         self, name: str, cmd: object, world: WorldState, tick: Tick, fallback: bool
     ) -> str | None:
         """None if ``cmd`` may be used (and the verdict noted), else why not."""
-        v = self.failures.call(f"{self.name} (verifier)", "verifier", self.verifier, cmd, world)
-        if isinstance(v, Raised):
-            v = f"the verifier {v.reason}"
+        if tick.verifier is None:
+            tick.verifier = self.verifier
+        try:
+            v = tick.verifier(cmd, world)
+        except Exception as e:  # a verifier's bug rejects the command, counted and logged
+            r = self.failures.record(f"{self.name} (verifier)", "verifier", e)
+            v = f"the verifier {r.reason}"
         if v is None:
             tick.verified.append(Verdict(name, True, "passed"))
             return None

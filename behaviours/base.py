@@ -162,7 +162,7 @@ class Passed:
     reason: str
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Verdict:
     """What the verifier said of one option's command in one tick (the order tried)."""
 
