@@ -7,7 +7,7 @@ while that is committed (:meth:`Arbitrator.keeps`):
 
 1. **the active option**: if an option is in control and its commitment holds, and the
    arbitrator keeps it (priority: flagged ``non_interruptible``; cost and random: unless
-   ``reconsider``), its command is used if it passes verification. An option whose
+   flagged ``interruptible``), its command is used if it passes verification. An option whose
    commitment fails loses control at once and is not a candidate again this tick (the
    Tribots rule: it hands over to the next option in the same tick);
 2. **the applicable options**: those invocable, and the option in control while committed;

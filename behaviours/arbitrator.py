@@ -16,9 +16,10 @@ Options below the one chosen are not asked anything. On a switch the new option'
 ``gain_control`` is called before its ``command``, and the old one's ``lose_control`` once
 the new one passed: once each. An arbitrator is a behaviour, so arbitrators nest: it is
 invocable when one of its options is, committed while its option in control is committed or
-another option is invocable, and when it loses control itself it takes control from its
-option. Each tick leaves a :class:`~behaviours.base.Trace` in ``last_trace``: the option
-chosen, why, for each option passed over, why, and what the verifier said.
+another option is invocable (and not committed with no option in control), and when it
+loses control itself it takes control from its option. Each tick leaves a
+:class:`~behaviours.base.Trace` in ``last_trace``: the option chosen, why, for each option
+passed over, why, and what the verifier said.
 
 Ticking a tree is the job of :class:`behaviours.ticker.TreeTicker` (the control loop and the
 scenario runner both use it)::
