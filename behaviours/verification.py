@@ -68,10 +68,11 @@ def within_limits(command: object, world: WorldState) -> str | None:
     why = _finite(command)
     if why is not None or command.brake:  # type: ignore[union-attr]
         return why
-    for axis, a in (("ax", command.ax), ("ay", command.ay)):  # type: ignore[union-attr]
-        if abs(a) > ACC_LIMIT:
-            return f"{axis} = {a:.6g} m/s^2 is beyond the robot's {ACC_LIMIT:g} m/s^2"
-    return None
+    ax, ay = command.ax, command.ay  # type: ignore[union-attr]
+    if -ACC_LIMIT <= ax <= ACC_LIMIT and -ACC_LIMIT <= ay <= ACC_LIMIT:
+        return None
+    axis, a = ("ax", ax) if abs(ax) > ACC_LIMIT else ("ay", ay)
+    return f"{axis} = {a:.6g} m/s^2 is beyond the robot's {ACC_LIMIT:g} m/s^2"
 
 
 def within_a_max(command: object, world: WorldState) -> str | None:
