@@ -6,10 +6,12 @@ The single environment is a batch of one, so the single and the vector environme
 same computation; the tests hold both to the batch scorer (``tribots eval``).
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
-from tribots.core.constants import CYCLE_STEPS
+from tribots.core.constants import A_MAX, CYCLE_STEPS
 from tribots.core.contact import touch_outcome
 from tribots.core.mdp import (
     FAIL_VALUE,
@@ -36,6 +38,12 @@ from tribots.core.state import (
     RY,
     TIMEOUT,
 )
+
+_ACTIONS = 8
+_ACTION_COS = np.array([math.cos(k * (math.pi / 4.0)) for k in range(_ACTIONS)])
+_ACTION_SIN = np.array([math.sin(k * (math.pi / 4.0)) for k in range(_ACTIONS)])
+"""cos and sin of each action's angle, as :func:`action_acceleration` computes them (a look-up
+instead of two calls into libm per environment and step)."""
 
 EXIT = 4
 """Outcome code of an episode ended by the ball leaving the working area (a failing end of
@@ -93,7 +101,14 @@ def step_intercepts(
             continue
         ux = s[BUX]
         uy = s[BUY]
-        ax, ay = action_acceleration(actions[i], ux, uy)
+        k = actions[i]
+        if 0 <= k < _ACTIONS:
+            # the table holds the same cos and sin of k * pi / 4 that action_acceleration takes
+            c = _ACTION_COS[k]
+            sn = _ACTION_SIN[k]
+            ax, ay = A_MAX * (c * ux - sn * uy), A_MAX * (c * uy + sn * ux)
+        else:
+            ax, ay = action_acceleration(k, ux, uy)
         ax, ay = clip_acceleration(ax, ay)
         px = prev_acc[i, 0]
         py = prev_acc[i, 1]
@@ -104,25 +119,51 @@ def step_intercepts(
         )  # fmt: skip
         o = RUNNING
         t = steps_done[i]
-        for j in range(hold):
-            if d > 0 and t % CYCLE_STEPS == 0:
-                r = history[i, (t // CYCLE_STEPS) % d]
-                r[RX], r[RY], r[RVX], r[RVY], r[HEADING], r[OMEGA] = rx, ry, vx, vy, h, w
-                r[BX], r[BY], r[BUX], r[BUY], r[BSPEED] = bx, by, ux, uy, sp
-            if j < cmd_steps:
-                cx, cy = px, py
-            else:
-                cx, cy = ax, ay
-            rx, ry, vx, vy, h, w, bx, by, sp = motion(
-                rx, ry, vx, vy, h, w, bx, by, ux, uy, sp, cx, cy, v_max
-            )
-            o = touch_outcome(rx, ry, h, vx, vy, bx, by, ux, uy, sp)
-            t += 1
-            if o != RUNNING:
-                break
-            if t >= max_steps:
-                o = TIMEOUT
-                break
+        # the steps this action may take before the timeout (at least one, as the step that
+        # reaches max_steps is still played and a touch on it wins)
+        lim = hold
+        if max_steps - t < lim:
+            lim = max(1, max_steps - t)
+        if d == 0:
+            # no observation delay (the training presets): no history to keep, and the two
+            # phases (the previous action for cmd_steps, then this one) as two plain loops
+            n1 = min(cmd_steps, lim)
+            for _ in range(n1):
+                rx, ry, vx, vy, h, w, bx, by, sp = motion(
+                    rx, ry, vx, vy, h, w, bx, by, ux, uy, sp, px, py, v_max
+                )
+                o = touch_outcome(rx, ry, h, vx, vy, bx, by, ux, uy, sp)
+                t += 1
+                if o != RUNNING:
+                    break
+            if o == RUNNING:
+                for _ in range(n1, lim):
+                    rx, ry, vx, vy, h, w, bx, by, sp = motion(
+                        rx, ry, vx, vy, h, w, bx, by, ux, uy, sp, ax, ay, v_max
+                    )
+                    o = touch_outcome(rx, ry, h, vx, vy, bx, by, ux, uy, sp)
+                    t += 1
+                    if o != RUNNING:
+                        break
+        else:
+            for j in range(lim):
+                if t % CYCLE_STEPS == 0:
+                    r = history[i, (t // CYCLE_STEPS) % d]
+                    r[RX], r[RY], r[RVX], r[RVY], r[HEADING], r[OMEGA] = rx, ry, vx, vy, h, w
+                    r[BX], r[BY], r[BUX], r[BUY], r[BSPEED] = bx, by, ux, uy, sp
+                if j < cmd_steps:
+                    cx, cy = px, py
+                else:
+                    cx, cy = ax, ay
+                rx, ry, vx, vy, h, w, bx, by, sp = motion(
+                    rx, ry, vx, vy, h, w, bx, by, ux, uy, sp, cx, cy, v_max
+                )
+                o = touch_outcome(rx, ry, h, vx, vy, bx, by, ux, uy, sp)
+                t += 1
+                if o != RUNNING:
+                    break
+        if o == RUNNING and t >= max_steps:
+            o = TIMEOUT
         s[RX], s[RY], s[RVX], s[RVY], s[HEADING], s[OMEGA], s[BX], s[BY], s[BSPEED] = (
             rx, ry, vx, vy, h, w, bx, by, sp
         )  # fmt: skip
