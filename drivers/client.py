@@ -26,6 +26,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
+from drivers.link_socket import LinkPoller, link_socket
 from drivers.security import ClientKeys, apply_client_keys, check_connect_endpoint, configure
 from tribots.core.types import DriveCommand
 
@@ -110,14 +111,14 @@ class Driver:
 
     def _make_socket(self) -> None:
         assert self.ctx is not None
-        sock = self.ctx.socket(zmq.DEALER)
+        sock = link_socket(self.ctx, zmq.DEALER)
         configure(sock)
         sock.setsockopt(zmq.IMMEDIATE, 1)  # queue nothing for a peer that is not there
         if self.curve is not None:
             apply_client_keys(sock, self.curve)
         sock.connect(self.endpoint)
         self.sock = sock
-        self._poller = zmq.Poller()
+        self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
 
     def _rebuild(self) -> None:
@@ -177,11 +178,15 @@ class Driver:
 
     # ------------------------------------------------------------------ sending
 
-    def _send(self, msg: P.Message) -> dict | None:
-        """Send ``msg`` without blocking; its wire map if it left, else None."""
+    def _send(self, msg: P.Message | dict) -> dict | None:
+        """Send ``msg`` (a message, or the wire map of a command) without blocking; its wire
+        map if it left, else None."""
         if self.sock is None:
             return None
-        d = P.checked_wire(msg, self.version)  # ValueError if the other side would drop it
+        if type(msg) is dict:
+            d = P.check_wire(msg, self.version)  # ValueError if the other side would drop it
+        else:
+            d = P.checked_wire(msg, self.version)
         data = P.pack_checked(d)
         try:
             self.sock.send(data, flags=zmq.NOBLOCK)
@@ -206,9 +211,8 @@ class Driver:
             return None
         self._cmd_seq += 1
         now = self.clock()
-        msg = P.Command(self._cmd_seq, cmd, frame_seq, now)
         try:
-            d = self._send(msg)
+            d = self._send(P.cmd_wire(self._cmd_seq, cmd, frame_seq, now, self.version))
         except ValueError as e:
             self.counts["invalid_command"] += 1
             log.error("controller: the controller produced an invalid command (%s); braking", e)

@@ -17,7 +17,16 @@ as one namespace (``from drivers import protocol as P``):
 
 from drivers.protocol.decode import decode, from_wire, unpack
 from drivers.protocol.drops import DropCounter
-from drivers.protocol.encode import checked_wire, encode, pack, pack_checked, to_wire
+from drivers.protocol.encode import (
+    check_wire,
+    checked_wire,
+    cmd_wire,
+    encode,
+    frame_wire,
+    pack,
+    pack_checked,
+    to_wire,
+)
 from drivers.protocol.messages import (
     ACC_MAX_WIRE,
     CASE_COUNT_MAX,
@@ -114,9 +123,12 @@ __all__ = [
     "Status",
     "Truth",
     "Welcome",
+    "check_wire",
     "checked_wire",
+    "cmd_wire",
     "decode",
     "encode",
+    "frame_wire",
     "from_wire",
     "pack",
     "pack_checked",

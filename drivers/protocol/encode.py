@@ -21,6 +21,7 @@ from drivers.protocol.messages import (
     TYPE_NAMES,
     BadMessage,
     Command,
+    EpisodeInfo,
     Error,
     Frame,
     Hello,
@@ -29,30 +30,43 @@ from drivers.protocol.messages import (
     Pong,
     Reset,
     Status,
+    Truth,
     Welcome,
 )
+from tribots.core.types import DriveCommand
 
 
 def _vec(v: tuple[float, ...] | None) -> list[float] | None:
     return None if v is None else [float(x) for x in v]
 
 
-def _wire_frame(msg: Frame, version: int) -> dict[str, Any]:
-    f = msg.sensor
-    p, o, b = f.robot_pose, f.odometry, f.ball  # any length: the check refuses a wrong one
+def frame_wire(
+    seq: int,
+    t: float,
+    robot_pose: tuple[float, ...] | None,
+    odometry: tuple[float, ...],
+    ball: tuple[float, ...] | None,
+    motors_stopped: bool,
+    cmd_seq: int,
+    episode: EpisodeInfo | None = None,
+    truth: Truth | None = None,
+    version: int = PROTOCOL_VERSION,
+) -> dict[str, Any]:
+    """The wire map of a frame from its fields: what the bridge sends every cycle, without
+    building the :class:`SensorFrame` and :class:`Frame` only to take them apart again."""
     d: dict[str, Any] = {
         "type": "frame",
         "v": version,
-        "seq": f.seq,
-        "t": float(f.t),
-        "robot_pose": _vec(p),
-        "odometry": _vec(o),
-        "ball": _vec(b),
-        "motors_stopped": bool(f.motors_stopped),
-        "cmd_seq": msg.cmd_seq,
+        "seq": seq,
+        "t": float(t),
+        "robot_pose": _vec(robot_pose),  # any length: the check refuses a wrong one
+        "odometry": _vec(odometry),
+        "ball": _vec(ball),
+        "motors_stopped": bool(motors_stopped),
+        "cmd_seq": cmd_seq,
     }
-    if msg.episode is not None:
-        e = msg.episode
+    if episode is not None:
+        e = episode
         d["episode"] = {
             "id": e.id,
             "cycle": e.cycle,
@@ -60,25 +74,39 @@ def _wire_frame(msg: Frame, version: int) -> dict[str, Any]:
             "time": float(e.time),
             "reset_seq": e.reset_seq,
         }
-    if msg.truth is not None:
-        tr = msg.truth
-        d["truth"] = {"t": float(tr.t), "robot": _vec(tr.robot), "ball": _vec(tr.ball)}
+    if truth is not None:
+        d["truth"] = {"t": float(truth.t), "robot": _vec(truth.robot), "ball": _vec(truth.ball)}
     return d
 
 
-def _wire_cmd(msg: Command, version: int) -> dict[str, Any]:
-    c = msg.cmd
+def _wire_frame(msg: Frame, version: int) -> dict[str, Any]:
+    f = msg.sensor
+    return frame_wire(
+        f.seq, f.t, f.robot_pose, f.odometry, f.ball, f.motors_stopped, msg.cmd_seq,
+        msg.episode, msg.truth, version,
+    )  # fmt: skip
+
+
+def cmd_wire(
+    seq: int, cmd: DriveCommand, frame_seq: int, t: float, version: int = PROTOCOL_VERSION
+) -> dict[str, Any]:
+    """The wire map of a command from its fields (the controller's every cycle, without the
+    :class:`Command`)."""
     return {
         "type": "cmd",
         "v": version,
-        "seq": msg.seq,
-        "t": float(msg.t),
-        "frame_seq": msg.frame_seq,
-        "ax": float(c.ax),
-        "ay": float(c.ay),
-        "brake": bool(c.brake),
-        "face": _vec(c.face),
+        "seq": seq,
+        "t": float(t),
+        "frame_seq": frame_seq,
+        "ax": float(cmd.ax),
+        "ay": float(cmd.ay),
+        "brake": bool(cmd.brake),
+        "face": _vec(cmd.face),
     }
+
+
+def _wire_cmd(msg: Command, version: int) -> dict[str, Any]:
+    return cmd_wire(msg.seq, msg.cmd, msg.frame_seq, msg.t, version)
 
 
 _WIRE_HOT = {Frame: _wire_frame, Command: _wire_cmd}
@@ -150,14 +178,19 @@ def pack(d: dict[str, Any]) -> bytes:
 
 def checked_wire(msg: Message, version: int = PROTOCOL_VERSION) -> dict[str, Any]:
     """The msgpack map of ``msg``, valid for the other side; else ``ValueError`` saying why."""
-    d = to_wire(msg, version)
+    return check_wire(to_wire(msg, version), version)
+
+
+def check_wire(d: dict[str, Any], version: int = PROTOCOL_VERSION) -> dict[str, Any]:
+    """``d`` (a map :func:`to_wire`, :func:`frame_wire` or :func:`cmd_wire` made) if it is
+    valid for the other side; else ``ValueError`` saying why."""
     hot = HOT.get(d["type"])
     if hot is not None and d["v"] == version and hot(d, False):
         return d  # valid: the fast path's check, no message built
     try:
         from_wire(d, version=version)
     except BadMessage as e:
-        raise ValueError(f"refusing to send an invalid {TYPE_NAMES[type(msg)]}: {e}") from None
+        raise ValueError(f"refusing to send an invalid {d['type']}: {e}") from None
     return d
 
 

@@ -23,6 +23,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
+from drivers.link_socket import LinkPoller, link_socket
 from drivers.robot.backends import Backend, ResetUnsupported, SensorsUnavailable
 from drivers.robot.watchdog import MotorWatchdog
 from drivers.security import (
@@ -33,7 +34,7 @@ from drivers.security import (
     start_authenticator,
 )
 from tribots.core.constants import CYCLE_DT
-from tribots.core.types import DriveCommand, SensorFrame
+from tribots.core.types import DriveCommand
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +105,7 @@ class Bridge:
         try:
             if self.curve is not None:
                 self._auth = start_authenticator(self.ctx, self.curve)
-            sock = self.ctx.socket(zmq.ROUTER)
+            sock = link_socket(self.ctx, zmq.ROUTER)
             configure(sock)
             if self.curve is not None:
                 apply_server_keys(sock, self.curve)
@@ -116,7 +117,7 @@ class Bridge:
             self.close()
             raise
         self.sock = sock
-        self._poller = zmq.Poller()
+        self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
         self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
         log.info(
@@ -255,10 +256,14 @@ class Bridge:
 
     # ------------------------------------------------------------------ sending
 
-    def _send(self, ident: bytes, msg: P.Message) -> bool:
+    def _send(self, ident: bytes, msg: P.Message | dict) -> bool:
+        """Send ``msg`` (a message, or the wire map of a frame) without blocking."""
         assert self.sock is not None
         try:
-            data = P.encode(msg, self.version)
+            if type(msg) is dict:
+                data = P.pack_checked(P.check_wire(msg, self.version), "frame")
+            else:
+                data = P.encode(msg, self.version)
         except ValueError as e:
             self.counts["invalid_outgoing"] += 1
             self.bad_out.drop(P.BadMessage("outgoing", str(e)), "this side (not sent)")
@@ -290,12 +295,13 @@ class Bridge:
             self.counts["backend_errors"] += 1
             log.exception("bridge: the backend failed to read the sensors")
             return
-        sensor = SensorFrame(
-            self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped
-        )
         cmd_seq = self.cmd.seq if self.cmd is not None else -1
         truth = r.truth if self.peer_truth else None
-        if self._send(self.peer, P.Frame(sensor, cmd_seq, r.episode, truth)):
+        d = P.frame_wire(
+            self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped,
+            cmd_seq, r.episode, truth, self.version,
+        )  # fmt: skip
+        if self._send(self.peer, d):
             self.frame_seq += 1
             self.counts["frame"] += 1
 

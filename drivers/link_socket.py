@@ -1,0 +1,78 @@
+"""The link's ZeroMQ socket and poller: pyzmq's, with the calls of every cycle made straight
+to its compiled backend.
+
+pyzmq's ``send_multipart`` and ``recv_multipart`` are written in Python over its compiled
+``send``, ``recv`` and ``get``: each part costs an ``IntFlag`` operation (``SNDMORE | flags``
+builds an enum member) or a ``getsockopt`` through the option lookup, about a quarter of a
+round trip's socket calls on this machine. :class:`LinkSocket` does the same calls on the
+backend with plain integer flags, for what the link sends and receives (``bytes`` parts,
+copied, untracked), and hands anything else to pyzmq's own methods: the same parts, the same
+errors (``zmq.Again``, ``ZMQError``), the same flags.
+"""
+
+from typing import Any
+
+import zmq
+from zmq.backend import Socket as _Backend
+from zmq.backend import zmq_poll
+
+_RCVMORE = int(zmq.RCVMORE)
+_SNDMORE = int(zmq.SNDMORE)
+_send, _recv, _get = _Backend.send, _Backend.recv, _Backend.get
+
+
+class LinkSocket(zmq.Socket):
+    """A ``zmq.Socket`` whose multipart calls and ``send`` of bytes skip pyzmq's Python layer."""
+
+    def send(
+        self,
+        data: Any,
+        flags: int = 0,
+        copy: bool = True,
+        track: bool = False,
+        routing_id: int | None = None,
+        group: str | None = None,
+    ) -> Any:
+        if type(data) is bytes and copy is True and not track and routing_id is None:
+            if group is None:
+                return _send(self, data, int(flags))
+        return super().send(data, flags, copy, track, routing_id, group)
+
+    def send_multipart(
+        self, msg_parts: Any, flags: int = 0, copy: bool = True, track: bool = False, **kw: Any
+    ) -> Any:
+        if copy is True and not track and not kw and type(msg_parts) is list and msg_parts:
+            if all(type(p) is bytes for p in msg_parts):
+                f = int(flags)
+                more = f | _SNDMORE
+                for p in msg_parts[:-1]:
+                    _send(self, p, more)
+                return _send(self, msg_parts[-1], f)
+        return super().send_multipart(msg_parts, flags, copy, track, **kw)
+
+    def recv_multipart(self, flags: int = 0, copy: bool = True, track: bool = False) -> list[Any]:
+        if copy is not True or track:
+            return super().recv_multipart(flags, copy, track)
+        f = int(flags)
+        parts = [_recv(self, f)]
+        while _get(self, _RCVMORE):
+            parts.append(_recv(self, f))
+        return parts
+
+
+class LinkPoller(zmq.Poller):
+    """A ``zmq.Poller`` whose ``poll`` of a timeout in whole milliseconds goes straight to
+    ``zmq_poll`` (``Poller.poll`` converts the timeout in Python first)."""
+
+    def poll(self, timeout: int | None = None) -> list[tuple[Any, int]]:
+        if type(timeout) is int and timeout >= 0:
+            return zmq_poll(self.sockets, timeout)
+        return super().poll(timeout)
+
+
+def link_socket(ctx: zmq.Context, kind: int) -> LinkSocket:
+    """A socket of ``kind`` (``zmq.DEALER``, ``zmq.ROUTER``) on ``ctx`` as a :class:`LinkSocket`."""
+    return ctx.socket(kind, socket_class=LinkSocket)
+
+
+__all__ = ["LinkPoller", "LinkSocket", "link_socket"]
