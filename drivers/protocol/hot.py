@@ -39,7 +39,7 @@ from drivers.protocol.messages import (
 from tribots.core.types import DriveCommand, SensorFrame
 
 
-def _maker(cls: type) -> Any:
+def maker(cls: type) -> Any:
     """A constructor of the frozen dataclass ``cls`` taking its fields in order, setting each
     slot through its descriptor: what the dataclass's ``__init__`` does, without a call of
     ``object.__setattr__`` by name per field (half the cost of building a frame here). The
@@ -58,8 +58,8 @@ def _maker(cls: type) -> Any:
     return ns["make"]
 
 
-_frame, _sensor, _episode = _maker(Frame), _maker(SensorFrame), _maker(EpisodeInfo)
-_command, _drive = _maker(Command), _maker(DriveCommand)
+_frame, _sensor, _episode = maker(Frame), maker(SensorFrame), maker(EpisodeInfo)
+_command, _drive = maker(Command), maker(DriveCommand)
 
 _ABSENT = object()
 """A key that is not there (``face`` and the vectors must be present, nil or not)."""

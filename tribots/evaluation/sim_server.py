@@ -18,6 +18,7 @@ from collections import OrderedDict
 import numpy as np
 
 from drivers.protocol import EpisodeInfo, Reset, SimInfo, Truth
+from drivers.protocol.hot import maker
 from drivers.robot.backends import Reading, clip_norm
 from sim.batch import Episode
 from sim.cases import make_cases
@@ -40,6 +41,10 @@ from tribots.core.state import (
     STATE_SIZE,
 )
 from tribots.core.types import DriveCommand
+
+_episode_info, _reading = maker(EpisodeInfo), maker(Reading)
+"""The two records :meth:`SimBackend.read` builds every cycle, built by position through their
+slots (:func:`drivers.protocol.hot.maker`): the same frozen instances at half the cost."""
 
 OWN_CASES = 10_000
 """Size of the server's own block of seeded cases (episode k without a reset uses case k)."""
@@ -110,13 +115,7 @@ class SimBackend:
         cycle = ep.cycle
         seen = max(0, cycle - self.preset.observation_delay_cycles)
         f = self.sensors.frame(ep.observe(), seen * CYCLE_DT)
-        info = EpisodeInfo(
-            id=self.episode_id,
-            cycle=cycle,
-            outcome=ep.outcome,
-            time=ep.time,
-            reset_seq=self.reset_seq,
-        )
+        info = _episode_info(self.episode_id, cycle, ep.outcome, ep.time, self.reset_seq)
         tr = None
         if truth:
             s = ep.state
@@ -130,7 +129,7 @@ class SimBackend:
                     float(s[BSPEED] * s[BUY]),
                 ),
             )
-        return Reading(f.t, f.robot_pose, f.odometry, f.ball, info, tr)
+        return _reading(f.t, f.robot_pose, f.odometry, f.ball, info, tr)
 
     def reset(self, msg: Reset) -> None:
         if msg.case is not None:
