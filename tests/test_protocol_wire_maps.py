@@ -72,3 +72,29 @@ def test_check_wire_refuses_a_frame_out_of_range_and_of_another_version():
     fields[2] = (0.0, 0.0)  # a pose of two numbers
     with pytest.raises(ValueError, match="refusing to send an invalid frame"):
         P.check_wire(P.frame_wire(*fields))
+
+
+def test_the_kept_packer_packs_as_packb_after_a_failed_message_and_in_each_thread():
+    import threading
+
+    import msgpack
+
+    f = bound_frames()[0]
+    d = P.to_wire(f)
+    want = msgpack.packb(d, use_bin_type=True)
+    assert P.pack_checked(d) == want
+    with pytest.raises(TypeError):
+        P.pack_checked({"type": "frame", "bad": object()})  # fails half way through the map
+    assert P.pack_checked(d) == want  # nothing of the failed one left in the buffer
+    big = {"type": "error", "message": "m" * P.MAX_MESSAGE_BYTES}
+    with pytest.raises(ValueError, match="size"):
+        P.pack_checked(big, "error")
+    assert P.pack_checked(d) == want
+    out: list[bytes] = []
+    threads = [threading.Thread(target=lambda: out.extend(P.pack_checked(d) for _ in range(200)))
+               for _ in range(4)]  # fmt: skip
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert out == [want] * 800

@@ -9,6 +9,7 @@ decoded again: ``tests/test_protocol_hot.py`` checks that what is encoded decode
 message, for every kind and at the bounds.
 """
 
+import threading
 from typing import Any
 
 import msgpack
@@ -194,9 +195,22 @@ def check_wire(d: dict[str, Any], version: int = PROTOCOL_VERSION) -> dict[str, 
     return d
 
 
+_packers = threading.local()
+"""Each thread's packer, kept: ``packb`` builds one (and its buffer) per call, a third of the
+packing of a frame. A packer resets itself after each message, and after a failed one."""
+
+
+def _packer() -> msgpack.Packer:
+    try:
+        return _packers.packer
+    except AttributeError:
+        _packers.packer = p = msgpack.Packer(use_bin_type=True)
+        return p
+
+
 def pack_checked(d: dict[str, Any], kind: str = "message") -> bytes:
     """:func:`pack` of a map :func:`checked_wire` made, refused if above the size limit."""
-    data = msgpack.packb(d, use_bin_type=True)
+    data = _packer().pack(d)
     if len(data) > MAX_MESSAGE_BYTES:
         raise ValueError(
             f"refusing to send an invalid {kind}: size: {len(data)} bytes, "
