@@ -265,8 +265,7 @@ class Bridge:
             else:
                 data = P.encode(msg, self.version)
         except ValueError as e:
-            self.counts["invalid_outgoing"] += 1
-            self.bad_out.drop(P.BadMessage("outgoing", str(e)), "this side (not sent)")
+            self._refused(e)
             return False
         try:
             self.sock.send_multipart([ident, data], flags=zmq.NOBLOCK)
@@ -280,6 +279,11 @@ class Bridge:
         if ident == self.peer:
             self.last_tx = time.monotonic()
         return True
+
+    def _refused(self, e: ValueError) -> None:
+        """A message this side would have sent but the other side would drop: counted."""
+        self.counts["invalid_outgoing"] += 1
+        self.bad_out.drop(P.BadMessage("outgoing", str(e)), "this side (not sent)")
 
     def _send_frame(self) -> None:
         if self.peer is None:
@@ -297,10 +301,14 @@ class Bridge:
             return
         cmd_seq = self.cmd.seq if self.cmd is not None else -1
         truth = r.truth if self.peer_truth else None
-        d = P.frame_wire(
-            self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped,
-            cmd_seq, r.episode, truth, self.version,
-        )  # fmt: skip
+        try:
+            d = P.frame_wire(
+                self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped,
+                cmd_seq, r.episode, truth, self.version,
+            )  # fmt: skip
+        except ValueError as e:  # a reading that is no number, as encoding a frame refuses it
+            self._refused(e)
+            return
         if self._send(self.peer, d):
             self.frame_seq += 1
             self.counts["frame"] += 1
