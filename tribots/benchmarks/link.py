@@ -73,6 +73,8 @@ class _Measured:
     cpu: float = 0.0
     """This process's CPU in the timed round trips of the link, then the server's added."""
     bare_cpu: float = 0.0
+    bare_lost: int = 0
+    """The floor's round trips never answered (sent again, left out of ``bare``)."""
 
 
 def process_cpu_s(pid: int) -> float:
@@ -130,6 +132,7 @@ def _measure(
                     c0 = cpu()
                     bare += client.round_trips(BARE_BLOCK)  # the floor's turn
                     m.bare_cpu += cpu() - c0
+                    m.bare_lost = client.lost
                 if frame.episode is not None and frame.episode.outcome != "running":
                     r = d.reset()
                     f = d.wait_frame(
@@ -206,6 +209,7 @@ def bench_link(
                     m = _measure(peer.endpoint, keys, samples, warmup, floor, peer.proc.pid)
                 name = transport + ("_curve" if curve else "")
                 out[f"{name}_unanswered"] = m.unanswered
+                out[f"{name}_bare_lost"] = m.bare_lost
                 us, bare = np.array(m.rtts) * 1e6, np.array(m.bare) * 1e6
                 for k, v in _pct(us).items():
                     out[f"{name}_rtt_us_{k}"] = v

@@ -60,6 +60,10 @@ def echo_argv(endpoint: str, reply_bytes: int, curve_dir: str = "") -> list[str]
     return [sys.executable, "-c", code, endpoint, str(reply_bytes), curve_dir]
 
 
+LOST_AFTER_MS = 5_000
+"""How long the floor waits for an answer before it counts the round trip lost."""
+
+
 class BareClient:
     """A DEALER set up as :class:`drivers.client.Driver` sets up its own, timing round trips
     of one fixed message to an :func:`echo` peer."""
@@ -73,17 +77,35 @@ class BareClient:
             apply_client_keys(self.sock, curve)
         self.sock.connect(endpoint)
         self.message = message
-        self.sock.setsockopt(zmq.RCVTIMEO, 20_000)
-        self.round_trips(1)  # the connection (and a CurveZMQ handshake) outside the timing
+        self.lost = 0
+        """Round trips never answered (left out of the timings; sent again)."""
+        self.sock.setsockopt(zmq.RCVTIMEO, LOST_AFTER_MS)
+        try:
+            self.round_trips(1)  # the connection (and a CurveZMQ handshake) outside the timing
+        except BaseException:
+            self.close()
+            raise
 
-    def round_trips(self, n: int) -> list[float]:
-        """``n`` round trips in seconds: send, then block until the answer."""
+    def round_trips(self, n: int, max_lost: int = 5) -> list[float]:
+        """``n`` round trips in seconds: send, then block until the answer.
+
+        A message whose answer has not come in :data:`LOST_AFTER_MS` (on a loaded machine
+        ZeroMQ's heartbeat may drop the connection with it in flight) is counted in
+        :attr:`lost` and sent again; more than ``max_lost`` in one call raise ``zmq.Again``."""
         out = []
         send, recv, clock = self.sock.send, self.sock.recv, time.perf_counter
-        for _ in range(n):
+        lost = 0
+        while len(out) < n:
             t0 = clock()
             send(self.message)
-            recv()
+            try:
+                recv()
+            except zmq.Again:
+                lost += 1
+                self.lost += 1
+                if lost > max_lost:
+                    raise
+                continue
             out.append(clock() - t0)
         return out
 
