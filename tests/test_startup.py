@@ -167,3 +167,52 @@ def test_an_empty_cache_compiles_once_and_the_next_process_loads(tmp_path):
     (compiled, cached), (again, _) = seen
     assert any("wrap_angle(float64)" in c for c in cached) and set(cached) <= set(compiled)
     assert again == []
+
+
+def test_loading_a_kernel_skips_numba_s_blas_probe_only():
+    """The first kernel loaded makes numba load its implementations, whose probe for a BLAS
+    would import all of scipy.linalg: refused (only that probe), so scipy.linalg is not loaded;
+    a kernel that needs the BLAS (np.dot) still compiles, runs and loads it; and scipy.linalg
+    imported by anyone else imports as usual."""
+    mods = _modules_after(
+        """
+        import sys
+        import tribots.core.compile_watch
+        from tribots.core.model import wrap_angle
+        wrap_angle(1.0)
+        import numba.np.arraymath
+        assert "scipy.linalg" not in sys.modules
+        assert numba.np.arraymath._HAVE_BLAS is False
+        import numpy as np
+        from numba import njit
+        @njit
+        def dot(a, b):
+            return np.dot(a, b)
+        assert dot(np.arange(3.0), np.arange(3.0)) == 5.0
+        assert "scipy.linalg.cython_blas" in sys.modules
+        """
+    )
+    assert "scipy.linalg" in mods
+    mods = _modules_after("import tribots.core.compile_watch, scipy.linalg")
+    assert "scipy.linalg" in mods and "numba.np.arraymath" not in mods
+
+
+def test_without_the_hook_numba_probes_the_blas():
+    """The other side of the test above: the same load without the hook loads scipy.linalg
+    (what the hook spares is real)."""
+    mods = _modules_after(
+        """
+        from tribots.core.model import wrap_angle
+        wrap_angle(1.0)
+        """
+    )
+    assert "numba.np.arraymath" in mods and "scipy.linalg" in mods
+
+
+def test_the_hook_is_installed_once():
+    import tribots.core.compile_watch as cw
+
+    cw._install_blas_skip()
+    cw._install_blas_skip()
+    assert sum(isinstance(h, cw._SkipBlasProbe) for h in sys.meta_path) == 1
+

@@ -5,6 +5,9 @@ the on-disk cache first and returns before the event), so listening to it tells 
 that compiles from a warm run that only loads, without timing anything. The commands use it to
 say "compiling kernels (first run, cached from now on)" only when they do, and the tests and
 ``tribots bench startup`` to check that a warm start compiles nothing.
+
+Importing this module also spares the process numba's probe for a BLAS (see
+:class:`_SkipBlasProbe`): the commands import it before their first kernel.
 """
 
 import contextlib
@@ -12,9 +15,43 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 
-from numba.core import event
-
 __all__ = ["CompileWatch", "compile_note"]
+
+
+class _SkipBlasProbe:
+    """An import hook that answers numba's start-up probe for a BLAS, and nothing else, with
+    "not installed".
+
+    The first kernel a process loads from the cache makes numba load its implementations
+    (``numba.np.arraymath`` and the rest), and ``arraymath`` probes for a BLAS at import by
+    importing ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, about 0.2 s, as long as
+    the rest of that first load, in the controller and in the simulator alike. What the probe
+    decides (``arraymath._HAVE_BLAS``) is used only to compile ``np.correlate`` and
+    ``np.convolve``, which no kernel here uses; ``np.dot`` and ``np.linalg`` ask for the BLAS
+    themselves when a kernel using them is compiled, and get it (scipy imports as usual: only
+    the probe's own import, made from ``arraymath._check_blas``, is refused). Kernels loaded
+    from the cache are the machine code they were, whatever the probe said."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            f = sys._getframe(1)
+            while f is not None:
+                if f.f_code.co_name == "_check_blas" and (
+                    f.f_globals.get("__name__") == "numba.np.arraymath"
+                ):
+                    raise ModuleNotFoundError(f"No module named {name!r} (skipped)", name=name)
+                f = f.f_back
+        return None
+
+
+def _install_blas_skip() -> None:
+    if not any(isinstance(h, _SkipBlasProbe) for h in sys.meta_path):
+        sys.meta_path.insert(0, _SkipBlasProbe())
+
+
+_install_blas_skip()
+
+from numba.core import event  # noqa: E402 - after the hook, which must precede numba's load
 
 FIRST_LINE = "compiling kernels (first run, cached from now on)…"
 
