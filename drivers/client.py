@@ -105,8 +105,15 @@ class Driver:
         if self.ctx is None:
             self.ctx = zmq.Context()
         self._make_socket()
+        self._wait_connected()
         self._say_hello(self.clock())
         return self
+
+    def _wait_connected(self) -> None:
+        """Wait (at most ``hello_interval``) for the connection to be up: with ``IMMEDIATE``
+        a hello sent before it is dropped, and the next one goes ``hello_interval`` later."""
+        assert self.sock is not None
+        self.sock.poll(max(1, int(self.hello_interval * 1000)), zmq.POLLOUT)
 
     def _make_socket(self) -> None:
         assert self.ctx is not None

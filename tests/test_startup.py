@@ -216,3 +216,27 @@ def test_the_hook_is_installed_once():
     cw._install_blas_skip()
     assert sum(isinstance(h, cw._SkipBlasProbe) for h in sys.meta_path) == 1
 
+
+def test_the_driver_says_hello_once_to_a_peer_that_is_there():
+    """Opening waits for the connection before the hello: a hello sent before it would be
+    dropped (``IMMEDIATE``) and the session would wait ``hello_interval`` for the next one."""
+    import threading
+
+    from drivers.client import Driver
+    from drivers.robot.backends import DummyBackend
+    from drivers.robot.bridge import Bridge
+
+    b = Bridge(DummyBackend(), "tcp://127.0.0.1:*", mode="realtime")
+    endpoint = b.open()
+    stop = threading.Event()
+    th = threading.Thread(target=b.run, kwargs={"stop": stop, "max_seconds": 60}, daemon=True)
+    th.start()
+    d = Driver(endpoint, hello_interval=30.0).open()  # no second hello within the test
+    try:
+        assert d.wait_frame(10.0) is not None and d.connected
+        assert d.counts["hello"] == 1 and d.counts["send_dropped"] == 0
+    finally:
+        d.close()
+        stop.set()
+        th.join(10.0)
+        b.close()
