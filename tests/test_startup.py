@@ -240,3 +240,90 @@ def test_the_driver_says_hello_once_to_a_peer_that_is_there():
         stop.set()
         th.join(10.0)
         b.close()
+
+
+LIGHT_LOAD_KERNELS = """
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def allocates(n):
+    return np.arange(n) * 2.0  # the runtime's allocator (NRT)
+
+
+@njit(cache=True)
+def hashes(s, k):
+    return hash((s, k))  # the hash secret's symbols
+
+
+@njit(cache=True)
+def sums(a):
+    return a.sum()
+"""
+
+
+def _light_load(tmp_path, hook: bool) -> dict:
+    """Compile the kernels above into a fresh cache in one process, then load them in a
+    second one (with or without compile_watch imported first): what the loads imported, the
+    results, and a kernel compiled afterwards."""
+    (tmp_path / "lightmod.py").write_text(LIGHT_LOAD_KERNELS)
+    script = textwrap.dedent(
+        f"""
+        import json, sys
+        {"import tribots.core.compile_watch" if hook else ""}
+        import numpy as np
+        import lightmod
+        out = {{
+            "allocates": lightmod.allocates(4).tolist(),
+            "hashes": lightmod.hashes("ab", 3) == hash(("ab", 3)),
+            "sums": float(lightmod.sums(np.arange(5.0))),
+            "registries_loaded": "numba.np.polynomial.polynomial_functions" in sys.modules,
+        }}
+        from numba import njit
+        @njit
+        def later(a):
+            return np.cumsum(a)
+        out["compiled_after"] = later(np.arange(3.0)).tolist()
+        print(json.dumps(out))
+        """
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    outs = []
+    for _ in range(2):  # the first compiles, the second loads
+        r = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300
+        )
+        assert r.returncode == 0, r.stderr
+        outs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    return outs[1]
+
+
+def test_a_kernel_loads_from_the_cache_without_numba_s_registries(tmp_path):
+    """compile_watch loads cached kernels without refreshing numba's registries (the largest
+    part of a warm start): the second process loads them without importing numba's
+    implementations (``numba.np.polynomial``: only the refresh imports it), and they run as
+    compiled (allocating through the runtime, hashing with the hash secret); a kernel compiled
+    afterwards still compiles (the compiler refreshes)."""
+    out = _light_load(tmp_path, hook=True)
+    assert out["registries_loaded"] is False
+    assert out["allocates"] == [0.0, 2.0, 4.0, 6.0]
+    assert out["hashes"] is True
+    assert out["sums"] == 10.0
+    assert out["compiled_after"] == [0.0, 1.0, 3.0]
+
+
+def test_without_compile_watch_a_cache_load_refreshes_the_registries(tmp_path):
+    """The other side: numba's own load imports its implementations (what is spared is real)."""
+    out = _light_load(tmp_path, hook=False)
+    assert out["registries_loaded"] is True
+    assert out["allocates"] == [0.0, 2.0, 4.0, 6.0]
+
+
+def test_the_light_load_is_installed_once():
+    from numba.core import caching
+
+    import tribots.core.compile_watch as cw
+
+    cw._install_light_loads()
+    assert caching.Cache.load_overload is cw._load_without_refresh

@@ -6,8 +6,9 @@ that compiles from a warm run that only loads, without timing anything. The comm
 say "compiling kernels (first run, cached from now on)" only when they do, and the tests and
 ``tribots bench startup`` to check that a warm start compiles nothing.
 
-Importing this module also spares the process numba's probe for a BLAS (see
-:class:`_SkipBlasProbe`): the commands import it before their first kernel.
+Importing this module also makes the first kernel loaded from the cache cheap: without numba's
+refresh of its compiler registries (:func:`_load_without_refresh`) and without its probe for a
+BLAS (:class:`_SkipBlasProbe`). The commands import it before their first kernel.
 """
 
 import contextlib
@@ -51,7 +52,34 @@ def _install_blas_skip() -> None:
 
 _install_blas_skip()
 
-from numba.core import event  # noqa: E402 - after the hook, which must precede numba's load
+from numba.core import caching, event  # noqa: E402 - after the hook, which must precede numba's load
+from numba.core.runtime import rtsys  # noqa: E402
+
+
+def _load_without_refresh(self: caching.Cache, sig: object, target_context: object) -> object:
+    """``numba.core.caching.Cache.load_overload`` without its ``target_context.refresh()``.
+
+    The refresh imports and installs every implementation numba has (its typing and lowering
+    registries: ``numba.np``, ``numba.typed``, ``numba.cpython`` and the rest), about 0.35 s
+    at the first kernel a process loads, the largest part of a warm start; a kernel loaded
+    from the cache is machine code and needs none of it, only the symbols its code links
+    against: the runtime's (``rtsys.initialize``, what the refresh itself starts with) and
+    the hash secret (registered when ``numba.cpython.hashing`` is imported); numba's own C
+    helpers and math functions are registered when its context is made. A compilation still
+    refreshes first (numba's compiler does, whatever loaded before it)."""
+    rtsys.initialize(target_context)
+    import numba.cpython.hashing  # noqa: F401 - registers the hash secret's symbols
+
+    with self._guard_against_spurious_io_errors():
+        return self._load_overload(sig, target_context)
+
+
+def _install_light_loads() -> None:
+    if caching.Cache.load_overload is not _load_without_refresh:
+        caching.Cache.load_overload = _load_without_refresh  # type: ignore[method-assign]
+
+
+_install_light_loads()
 
 FIRST_LINE = "compiling kernels (first run, cached from now on)…"
 

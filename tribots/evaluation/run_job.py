@@ -245,6 +245,8 @@ def run_job(
                 peer = start_simulator(
                     preset.name, lockstep=o.lockstep, noisy=bool(o.noisy), seed=o.seed, wait=False
                 )
+            # first, before any kernel: its cheaper loads from the cache (and numba itself)
+            from tribots.core.compile_watch import compile_note
             from tribots.evaluation.hooks import FreeRunHook, ScenarioHook, make_starts
             from tribots.runtime.controller import Controller
             from tribots.runtime.cycle_stats import CycleStats
@@ -253,8 +255,6 @@ def run_job(
             stats = CycleStats()
             starts, rows = make_starts(o.scenario, preset, o.episodes, o.seed)
             # load (on a fresh clone: compile, and say so) every kernel before the link is open
-            from tribots.core.compile_watch import compile_note
-
             with compile_note(warn if note_compiling else lambda _line: None):
                 warm_up(controller_config(o, None, preset), preset)
             stop.check()
