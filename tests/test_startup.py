@@ -327,3 +327,64 @@ def test_the_light_load_is_installed_once():
 
     cw._install_light_loads()
     assert caching.Cache.load_overload is cw._load_without_refresh
+
+
+def test_the_catch_kernel_compiles_one_plan_and_no_shape_error(tmp_path):
+    """On a fresh cache the catch kernel compiles its plan once (for both values of its
+    ``full`` flag: literal True and False made two versions) and no array-copy shape error
+    (numba's message for a mismatched slice copy formats integers: about 4 s)."""
+    script = textwrap.dedent(
+        """
+        import json
+        import numpy as np
+        from tribots.core.compile_watch import CompileWatch
+        from tribots.core.state import BSPEED, STATE_SIZE
+        from tribots.core.steering import catch_kernel
+        rows = np.zeros((2, STATE_SIZE))
+        rows[:, BSPEED] = (0.0, 1.0)
+        out = np.zeros((2, 2))
+        with CompileWatch() as w:
+            catch_kernel(rows, np.ones(2, dtype=np.bool_), 2.0, 3.0, out)
+        print(json.dumps(w.compiled))
+        """
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    r = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert r.returncode == 0, r.stderr
+    compiled = json.loads(r.stdout.strip().splitlines()[-1])
+    assert any(".catch_kernel(" in c for c in compiled)  # it did compile here
+    assert sum("._catch_plan(" in c for c in compiled) == 1
+    assert not [c for c in compiled if "raise_with_shape_context" in c]
+
+
+def test_the_element_copies_keep_the_shape_checks():
+    """The copies that replaced slice copies refuse what the slice copies refused."""
+    import numpy as np
+    import pytest
+
+    from tribots.core.state import STATE_SIZE
+    from tribots.core.steering import catch_directions
+
+    obs = np.arange(2.0 * STATE_SIZE).reshape(2, STATE_SIZE)
+    active = np.zeros(2, dtype=np.bool_)
+    out = np.zeros((2, STATE_SIZE))
+    catch_directions(obs, active, out)
+    assert np.array_equal(out, obs)  # inactive rows: copied as they are
+    with pytest.raises(ValueError):
+        catch_directions(obs, active, np.zeros((2, STATE_SIZE - 1)))
+    with pytest.raises(ValueError):
+        catch_directions(obs, active, np.zeros((2, STATE_SIZE + 1)))
+
+    from behaviours.learned import load_policy_cached, resolve_path, shipped_policy
+    from tribots.core.planner import Planner
+
+    pf = load_policy_cached(resolve_path(shipped_policy("lattice")))
+    planner = Planner(pf.qmap, pf.mirror, 2.0, 1)
+    row = np.zeros(STATE_SIZE)
+    row[0] = -1.0
+    planner.plan(row)
+    for n in (STATE_SIZE - 1, STATE_SIZE + 1):
+        with pytest.raises(ValueError):
+            planner.plan(np.zeros(n))

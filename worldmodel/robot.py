@@ -151,8 +151,11 @@ def _predicted(
     # the filter row at t1 into out, its (x, y, heading, vx, vy) covariance into cov
     if t1 - t0 > 0.0:
         _predict_row(st, out, t0, t1, rows, lo, hi, motion, noise, has_ball, bx, by, bux, buy, bs)
-    else:
-        out[:] = st
+    else:  # an element copy: a slice copy compiles numba's shape error (~4 s, a fresh cache)
+        if out.shape[0] != st.shape[0]:
+            raise ValueError("_predicted: out is not a filter row")
+        for j in range(st.shape[0]):
+            out[j] = st[j]
     _robot_cov(out, cov)
 
 

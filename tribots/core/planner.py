@@ -211,7 +211,13 @@ def plan_row(
     later_max = STEP_REWARD + GAMMA * max(INTERCEPT_VALUE, q_max)
     ux = row[BUX]
     uy = row[BUY]
-    stack[0, :] = row
+    # element loops, not slice copies: numba's array-to-array assignment compiles its shape
+    # error message (str of ints, about 4 s on a fresh cache), the same copy otherwise
+    n = stack.shape[1]
+    if row.shape[0] != n:
+        raise ValueError("plan_row: the row's size is not the stack's")
+    for j in range(n):
+        stack[0, j] = row[j]
     act[0] = 0
     best[0] = -math.inf
     best_a = 0
@@ -228,13 +234,15 @@ def plan_row(
                 a = mirror_action(a)
             ax, ay = action_acceleration(a, ux, uy)
             child = stack[lvl + 1]
-            child[:] = stack[lvl]
+            for j in range(n):
+                child[j] = stack[lvl, j]
             leaf = lvl + 1 == depth
             if leaf and rollout_out_of_reach(child, ax, ay, v_max, HOLD_STEPS):
                 o = RUNNING
             else:
                 if leaf:
-                    child[:] = stack[lvl]
+                    for j in range(n):
+                        child[j] = stack[lvl, j]
                 o = rollout_action(child, ax, ay, v_max, HOLD_STEPS)
             if o == INTERCEPT:
                 v = INTERCEPT_VALUE

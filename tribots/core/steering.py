@@ -229,8 +229,14 @@ def catch_directions(obs: np.ndarray, active: np.ndarray, out: np.ndarray) -> No
     A caller that predicts the rows to command time (:mod:`tribots.core.latency`) does it on
     these, so that the prediction and the plan use the very same direction.
     """
+    # the rows copied element by element: a slice copy compiles numba's shape error message
+    # (about 4 s on a fresh cache); the check is the one the slice copy made
+    m = obs.shape[1]
+    if out.shape[1] != m:
+        raise ValueError("catch_directions: out's rows are not obs's")
     for i in range(obs.shape[0]):
-        out[i, :] = obs[i]
+        for j in range(m):
+            out[i, j] = obs[i, j]
         if not active[i]:
             continue
         o = obs[i]
@@ -278,6 +284,8 @@ def catch_planned(
     """:func:`catch_kernel` on rows that :func:`catch_directions` made (and a caller may have
     predicted since): the plan without the directions made unit again."""
     step = CATCH_COARSE * CYCLE_DT
+    full = bool(1)  # plain bools, not literals: one compiled _catch_plan (True/False made two)
+    coarse = not full
     n_coarse = max(1, int(math.ceil(horizon / step - 1e-9)))
     for i in range(rows.shape[0]):
         out[i, 0] = 0.0
@@ -325,7 +333,7 @@ def catch_planned(
                     cv = min(
                         cv,
                         _catch_plan(
-                            px, py, vx, vy, bx, by, ux, uy, s, v_max, tc, k, CATCH_NEAR, False
+                            px, py, vx, vy, bx, by, ux, uy, s, v_max, tc, k, CATCH_NEAR, coarse
                         )[0],
                     )
                 if cv > CATCH_NEAR:
@@ -334,7 +342,7 @@ def catch_planned(
                     T = tc - f * CYCLE_DT
                     for k in range(k0, 2):
                         viol, a0x, a0y = _catch_plan(
-                            px, py, vx, vy, bx, by, ux, uy, s, v_max, T, k, 1.0, True
+                            px, py, vx, vy, bx, by, ux, uy, s, v_max, T, k, 1.0, full
                         )
                         if viol <= 1.0 and viol < best:
                             best = viol
@@ -351,7 +359,7 @@ def catch_planned(
                     T = step * (it + 1)
                     for k in range(k0, 2):
                         viol, a0x, a0y = _catch_plan(
-                            px, py, vx, vy, bx, by, ux, uy, s, v_max, T, k, best, False
+                            px, py, vx, vy, bx, by, ux, uy, s, v_max, T, k, best, coarse
                         )
                         if viol < best:
                             best = viol
