@@ -329,22 +329,28 @@ def test_the_light_load_is_installed_once():
     assert caching.Cache.load_overload is cw._load_without_refresh
 
 
-def test_the_catch_kernel_compiles_one_plan_and_no_shape_error(tmp_path):
+def test_a_fresh_cache_compiles_one_version_of_each_helper_and_no_shape_error(tmp_path):
     """On a fresh cache the catch kernel compiles its plan once (for both values of its
-    ``full`` flag: literal True and False made two versions) and no array-copy shape error
-    (numba's message for a mismatched slice copy formats integers: about 4 s)."""
+    ``full`` flag: literal True and False made two versions), the features their search once
+    (a literal 0 for its lower end made a second), and neither compiles numba's array-copy
+    shape error (its message formats integers: about 4 s)."""
     script = textwrap.dedent(
         """
         import json
         import numpy as np
+        from tribots.core.approx import features
         from tribots.core.compile_watch import CompileWatch
         from tribots.core.state import BSPEED, STATE_SIZE
         from tribots.core.steering import catch_kernel
         rows = np.zeros((2, STATE_SIZE))
         rows[:, BSPEED] = (0.0, 1.0)
         out = np.zeros((2, 2))
+        knots = np.array([[0.0, 1.0, 2.0, 4.0]])
         with CompileWatch() as w:
             catch_kernel(rows, np.ones(2, dtype=np.bool_), 2.0, 3.0, out)
+            idx, wt = np.zeros(2, dtype=np.int64), np.zeros(2)
+            counts, strides = np.array([4]), np.array([1])
+            features(1, np.array([0.5]), knots, counts, strides, idx, wt)
         print(json.dumps(w.compiled))
         """
     )
@@ -354,8 +360,10 @@ def test_the_catch_kernel_compiles_one_plan_and_no_shape_error(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     compiled = json.loads(r.stdout.strip().splitlines()[-1])
-    assert any(".catch_kernel(" in c for c in compiled)  # it did compile here
+    assert any(".catch_kernel(" in c for c in compiled)  # they did compile here
+    assert any(".features(" in c for c in compiled)
     assert sum("._catch_plan(" in c for c in compiled) == 1
+    assert sum("._search(" in c for c in compiled) == 1
     assert not [c for c in compiled if "raise_with_shape_context" in c]
 
 

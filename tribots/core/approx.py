@@ -78,8 +78,8 @@ def features(
         v = kn if v > kn else v
         v = v if v >= k0 else k0  # also catches NaN
         i = min(int((v - k0) * (n - 1) / (kn - k0)), last)
-        if v < knots[d, i]:
-            i = _search(knots, d, 0, i - 1, v)
+        if v < knots[d, i]:  # np.int64(0), not a literal 0: one compiled _search, not two
+            i = _search(knots, d, np.int64(0), i - 1, v)
         elif i < last and v >= knots[d, i + 1]:
             i = _search(knots, d, i + 1, last, v)
         base += i * strides[d]

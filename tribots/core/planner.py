@@ -220,7 +220,7 @@ def plan_row(
         stack[0, j] = row[j]
     act[0] = 0
     best[0] = -math.inf
-    best_a = 0
+    best_a = np.int64(0)  # not a literal 0: one compiled mirror_action (a literal made two)
     lvl = 0
     while True:
         if act[lvl] == N_ACTIONS:
