@@ -23,10 +23,10 @@ class _SkipBlasProbe:
     """An import hook that answers numba's start-up probe for a BLAS, and nothing else, with
     "not installed".
 
-    The first kernel a process loads from the cache makes numba load its implementations
-    (``numba.np.arraymath`` and the rest), and ``arraymath`` probes for a BLAS at import by
-    importing ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, about 0.2 s, as long as
-    the rest of that first load, in the controller and in the simulator alike. What the probe
+    A process's first compilation (and without :func:`_load_without_refresh` its first load
+    from the cache) makes numba load its implementations (``numba.np.arraymath`` and the
+    rest), and ``arraymath`` probes for a BLAS at import by importing
+    ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, about 0.2 s. What the probe
     decides (``arraymath._HAVE_BLAS``) is used only to compile ``np.correlate`` and
     ``np.convolve``, which no kernel here uses; ``np.dot`` and ``np.linalg`` ask for the BLAS
     themselves when a kernel using them is compiled, and get it (scipy imports as usual: only
