@@ -385,6 +385,16 @@ def test_the_element_copies_keep_the_shape_checks():
     with pytest.raises(ValueError):
         catch_directions(obs, active, np.zeros((2, STATE_SIZE + 1)))
 
+    from tribots.core.latency import predict_rows
+
+    issued = np.zeros((2, 1, 2))
+    out = np.zeros((2, STATE_SIZE))
+    predict_rows(obs, active, issued, 0, 2.0, out)
+    assert np.array_equal(out, obs)
+    for m in (STATE_SIZE - 1, STATE_SIZE + 1):
+        with pytest.raises(ValueError):
+            predict_rows(obs, active, issued, 0, 2.0, np.zeros((2, m)))
+
     from behaviours.learned import load_policy_cached, resolve_path, shipped_policy
     from tribots.core.planner import Planner
 

@@ -33,8 +33,14 @@ def predict_rows(
     Each command acts for one control cycle, oldest first; rows of ended episodes are copied.
     This is the latency compensation of a controller that knows its own recent commands.
     """
+    # element copies: a slice copy compiles numba's shape error message (~4 s, a fresh cache);
+    # the check is the one the slice copy made
+    m = obs.shape[1]
+    if out.shape[1] != m:
+        raise ValueError("predict_rows: out's rows are not obs's")
     for i in range(obs.shape[0]):
-        out[i, :] = obs[i]
+        for k in range(m):
+            out[i, k] = obs[i, k]
         if not active[i]:
             continue
         for j in range(first, issued.shape[1]):
