@@ -5,6 +5,10 @@ the on-disk cache first and returns before the event), so listening to it tells 
 that compiles from a warm run that only loads, without timing anything. The commands use it to
 say "compiling kernels (first run, cached from now on)" only when they do, and the tests and
 ``tribots bench startup`` to check that a warm start compiles nothing.
+
+Importing this module also makes the first kernel loaded from the cache cheap: without numba's
+refresh of its compiler registries (:func:`_load_without_refresh`) and without its probe for a
+BLAS (:class:`_SkipBlasProbe`). The commands import it before their first kernel.
 """
 
 import contextlib
@@ -12,9 +16,70 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 
-from numba.core import event
-
 __all__ = ["CompileWatch", "compile_note"]
+
+
+class _SkipBlasProbe:
+    """An import hook that answers numba's start-up probe for a BLAS, and nothing else, with
+    "not installed".
+
+    A process's first compilation (and without :func:`_load_without_refresh` its first load
+    from the cache) makes numba load its implementations (``numba.np.arraymath`` and the
+    rest), and ``arraymath`` probes for a BLAS at import by importing
+    ``scipy.linalg.cython_blas``: all of ``scipy.linalg``, about 0.2 s. What the probe
+    decides (``arraymath._HAVE_BLAS``) is used only to compile ``np.correlate`` and
+    ``np.convolve``, which no kernel here uses; ``np.dot`` and ``np.linalg`` ask for the BLAS
+    themselves when a kernel using them is compiled, and get it (scipy imports as usual: only
+    the probe's own import, made from ``arraymath._check_blas``, is refused). Kernels loaded
+    from the cache are the machine code they were, whatever the probe said."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            f = sys._getframe(1)
+            while f is not None:
+                if f.f_code.co_name == "_check_blas" and (
+                    f.f_globals.get("__name__") == "numba.np.arraymath"
+                ):
+                    raise ModuleNotFoundError(f"No module named {name!r} (skipped)", name=name)
+                f = f.f_back
+        return None
+
+
+def _install_blas_skip() -> None:
+    if not any(isinstance(h, _SkipBlasProbe) for h in sys.meta_path):
+        sys.meta_path.insert(0, _SkipBlasProbe())
+
+
+_install_blas_skip()
+
+from numba.core import caching, event  # noqa: E402 - after the hook, which must precede numba's load
+from numba.core.runtime import rtsys  # noqa: E402
+
+
+def _load_without_refresh(self: caching.Cache, sig: object, target_context: object) -> object:
+    """``numba.core.caching.Cache.load_overload`` without its ``target_context.refresh()``.
+
+    The refresh imports and installs every implementation numba has (its typing and lowering
+    registries: ``numba.np``, ``numba.typed``, ``numba.cpython`` and the rest), about 0.35 s
+    at the first kernel a process loads, the largest part of a warm start; a kernel loaded
+    from the cache is machine code and needs none of it, only the symbols its code links
+    against: the runtime's (``rtsys.initialize``, what the refresh itself starts with) and
+    the hash secret (registered when ``numba.cpython.hashing`` is imported); numba's own C
+    helpers and math functions are registered when its context is made. A compilation still
+    refreshes first (numba's compiler does, whatever loaded before it)."""
+    rtsys.initialize(target_context)
+    import numba.cpython.hashing  # noqa: F401 - registers the hash secret's symbols
+
+    with self._guard_against_spurious_io_errors():
+        return self._load_overload(sig, target_context)
+
+
+def _install_light_loads() -> None:
+    if caching.Cache.load_overload is not _load_without_refresh:
+        caching.Cache.load_overload = _load_without_refresh  # type: ignore[method-assign]
+
+
+_install_light_loads()
 
 FIRST_LINE = "compiling kernels (first run, cached from now on)…"
 
