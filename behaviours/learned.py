@@ -80,12 +80,18 @@ def shipped_policy(preset: str = DEFAULT_PRESET) -> str:
 DIM_NAMES = ("ball x", "ball y", "robot vx", "robot vy", "ball speed")
 """The MDP state's coordinates (ball frame), for messages."""
 
-_CACHE: dict[tuple[str, int, int], PolicyFile] = {}
+POLICY_CACHE_FILES = 4
+"""Policy files kept loaded at once (a tree file is checked with the lattice policy, then run
+with the preset's: two at least, or every episode's tree decompresses both again)."""
+
+_CACHE: dict[str, tuple[int, int, PolicyFile]] = {}
+"""Resolved path -> (modification time, size, the file), least recently used first."""
 
 
 def load_policy_cached(path: Path) -> PolicyFile:
     """Load a policy file once per (path, modification time, size); trees built again and
-    again (one per scenario episode) share the read-only map."""
+    again (one per scenario episode) share the read-only map. One version of a file is kept,
+    and the :data:`POLICY_CACHE_FILES` files used last."""
     try:
         st = path.stat()
     except OSError as e:
@@ -96,17 +102,20 @@ def load_policy_cached(path: Path) -> PolicyFile:
                 "`tribots train --preset PRESET --out FILE` and name it in the tree)"
             )
         raise PolicyFileError(f"policy file {path}: {e.strerror or e}{hint}") from None
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
-    pf = _CACHE.get(key)
-    if pf is None:
-        pf = load_policy_file(path)
-        if pf.qmap.dim != STATE_DIM or pf.qmap.n_actions != N_ACTIONS:
-            raise PolicyFileError(
-                f"{path}: the map is over {pf.qmap.dim} dimensions with {pf.qmap.n_actions} "
-                f"actions; the intercept needs {STATE_DIM} and {N_ACTIONS}"
-            )
-        _CACHE.clear()  # at most one version of any file: keep the cache small
-        _CACHE[key] = pf
+    key, version = str(path.resolve()), (st.st_mtime_ns, st.st_size)
+    hit = _CACHE.pop(key, None)
+    if hit is not None and hit[:2] == version:
+        _CACHE[key] = hit  # now the most recently used
+        return hit[2]
+    pf = load_policy_file(path)
+    if pf.qmap.dim != STATE_DIM or pf.qmap.n_actions != N_ACTIONS:
+        raise PolicyFileError(
+            f"{path}: the map is over {pf.qmap.dim} dimensions with {pf.qmap.n_actions} "
+            f"actions; the intercept needs {STATE_DIM} and {N_ACTIONS}"
+        )
+    _CACHE[key] = (*version, pf)
+    while len(_CACHE) > POLICY_CACHE_FILES:
+        del _CACHE[next(iter(_CACHE))]
     return pf
 
 

@@ -75,6 +75,11 @@ def _load_without_refresh(self: caching.Cache, sig: object, target_context: obje
 
 
 def _install_light_loads() -> None:
+    # numba's private parts this stands on; a numba without them keeps its own load
+    if not all(
+        hasattr(caching.Cache, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")
+    ):
+        return
     if caching.Cache.load_overload is not _load_without_refresh:
         caching.Cache.load_overload = _load_without_refresh  # type: ignore[method-assign]
 

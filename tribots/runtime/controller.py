@@ -174,19 +174,28 @@ class ControllerConfig:
             self.preset,
         )
 
-    def build_tree(self) -> Behaviour:
+    def load_tree(self) -> Any:
+        """The tree file read and checked (a ``behaviours.config.TreeConfig``; None for a
+        ``policy`` tree): reading builds a trial tree, so a controller reads it once and builds
+        each episode's tree from it (:meth:`build_tree`)."""
+        if self.policy is not None:
+            return None
+        from behaviours.config import load_config
+
+        return load_config(self.tree)
+
+    def build_tree(self, loaded: Any = None) -> Behaviour:
         """The behaviours; they decide on the world they are given (the world model predicts
-        it to command time, offline the world source does)."""
+        it to command time, offline the world source does). ``loaded``: the tree file as
+        :meth:`load_tree` read it (read here if not given)."""
         from behaviours.trees import catch_alone, learned_alone, preset_defaults
 
         d: Any = self._delays()
         if self.policy is None:
-            from behaviours.config import load_config
-
             defaults = preset_defaults(d)
             if self.lookahead is not None:
                 defaults["lookahead"] = self.lookahead
-            return load_config(self.tree).build(defaults)
+            return (loaded if loaded is not None else self.load_tree()).build(defaults)
         if self.policy == "catch":
             return catch_alone(d)
         k = self.lookahead or 0
@@ -204,6 +213,7 @@ class Controller:
         self.config = config or ControllerConfig()
         self._wm_config = self.config.world_model_config()
         self._spare: tuple[Any, Behaviour] | None = None
+        self._tree_file = self.config.load_tree()
         self.wm, self.tree = self._build()
         self.failures = FailureLog()
         """Exceptions of the behaviours, per behaviour, over every episode's tree."""
@@ -218,7 +228,7 @@ class Controller:
     def _build(self) -> tuple[Any, Behaviour]:
         from worldmodel import WorldModel
 
-        return WorldModel(self._wm_config), self.config.build_tree()
+        return WorldModel(self._wm_config), self.config.build_tree(self._tree_file)
 
     def prepare(self) -> None:
         """Build the next episode's world model and tree now (outside the hot phase)."""
