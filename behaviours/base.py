@@ -40,6 +40,7 @@ __all__ = [
     "PACKAGE_PREFIX",
     "describe_path",
     "drive_acceleration",
+    "command_problem",
     "finite_command",
     "package_data",
     "resolve_path",
@@ -273,15 +274,29 @@ def usable(world: WorldState, need_ball: bool = True) -> str | None:
     return None
 
 
+def command_problem(cmd: object) -> str | None:
+    """None for a ``DriveCommand`` whose numbers are finite (a brake always), else what is
+    wrong with it. Fields that are no numbers at all (a plug-in's ``DriveCommand("1", 0)``)
+    are an answer too, not an exception: this is what stands between a behaviour and the
+    drive."""
+    if not isinstance(cmd, DriveCommand):
+        return f"{cmd!r} is not a finite DriveCommand"
+    if cmd.brake:
+        return None
+    try:
+        if not (math.isfinite(cmd.ax) and math.isfinite(cmd.ay)):
+            return f"{cmd!r} is not a finite DriveCommand"
+        f = cmd.face
+        if f is not None and not (math.isfinite(f[0]) and math.isfinite(f[1])):
+            return f"{cmd!r} is not a finite DriveCommand (face)"
+    except (TypeError, ValueError, IndexError):  # not numbers at all
+        return f"{cmd!r} is not a finite DriveCommand"
+    return None
+
+
 def finite_command(cmd: object) -> bool:
     """A DriveCommand whose numbers are finite (what an arbitrator lets through)."""
-    if not isinstance(cmd, DriveCommand):
-        return False
-    if cmd.brake:
-        return True
-    if not (math.isfinite(cmd.ax) and math.isfinite(cmd.ay)):
-        return False
-    return cmd.face is None or (math.isfinite(cmd.face[0]) and math.isfinite(cmd.face[1]))
+    return command_problem(cmd) is None
 
 
 def drive_acceleration(cmd: DriveCommand, vx: float, vy: float) -> tuple[float, float]:

@@ -169,6 +169,8 @@ FAULTS = {
     "inf": DriveCommand(0.0, -math.inf),
     "huge": DriveCommand(1e6, 0.0),
     "face_nan": DriveCommand(1.0, 0.0, face=(math.nan, 0.0)),
+    "face_short": DriveCommand(1.0, 0.0, face=(1.0,)),  # type: ignore[arg-type]
+    "not_numbers": DriveCommand("1", 0.0),  # type: ignore[arg-type]
     "not_a_command": None,
 }
 """What :class:`BadCommand` commands, by name."""
@@ -181,7 +183,7 @@ class BadCommand(Scripted):
     Args:
         name: its name in the tree
         fault: one of :data:`FAULTS` (``nan``, ``inf``, ``huge``, ``face_nan``,
-            ``not_a_command``)
+            ``face_short``, ``not_numbers``, ``not_a_command``)
         inv: invocation answer
         com: commitment answer (None: the same as ``inv``)
     """

@@ -5,11 +5,11 @@ sent, else why not (the reason goes into the trace). An arbitrator that gets a r
 command from an option tries the next option in the same tick (the peer's
 ``getAndVerifyCommand``, KIT-MRT/arbitration_graphs). The default, :func:`within_limits`,
 passes a ``DriveCommand`` whose numbers are finite and which a robot takes: each axis of the
-acceleration within :data:`ACC_LIMIT`, what the link carries (``drivers.protocol``'s
-``ACC_MAX_WIRE``; the robot side refuses more, and the driver would brake instead). A larger
-magnitude than the drive's ``a_max`` is not an error: the drive clips it, and the built-in
-behaviours command the reference 4 m/s^2 on a gentler robot too. :func:`within_a_max` is the
-strict one (at most ``A_MAX``), for a tree that wants it.
+acceleration within :data:`ACC_LIMIT`, what the link carries
+(``tribots.core.constants.ACC_MAX_WIRE``; the robot side refuses more, and the driver would
+brake instead). A larger magnitude than the drive's ``a_max`` is not an error: the drive
+clips it, and the built-in behaviours command the reference 4 m/s^2 on a gentler robot too.
+:func:`within_a_max` is the strict one (at most ``A_MAX``), for a tree that wants it.
 
 A tree names another in TOML (``[tree] verifier = "module:callable"``, or on any arbitrator's
 table); an arbitrator without one uses its parent's.
@@ -18,9 +18,10 @@ table); an arbitrator without one uses its parent's.
 import math
 from collections.abc import Callable
 
+from behaviours.base import command_problem
 from tribots.core.callables import ExternalPolicyError, load_callable
-from tribots.core.constants import A_MAX
-from tribots.core.types import DriveCommand, WorldState
+from tribots.core.constants import A_MAX, ACC_MAX_WIRE
+from tribots.core.types import WorldState
 
 __all__ = [
     "ACC_LIMIT",
@@ -35,7 +36,7 @@ __all__ = [
 
 Verifier = Callable[[object, WorldState], "str | None"]
 
-ACC_LIMIT = 20.0
+ACC_LIMIT = ACC_MAX_WIRE
 """The most acceleration per axis (m/s^2) a command may ask for: what the link carries."""
 
 A_TOLERANCE = 1e-6
@@ -45,27 +46,10 @@ A_TOLERANCE = 1e-6
 DEFAULT_VERIFIER = "behaviours.verification:within_limits"
 
 
-def _finite(command: object) -> str | None:
-    if not isinstance(command, DriveCommand):
-        return f"{command!r} is not a finite DriveCommand"
-    if command.brake:
-        return None
-    ax, ay = command.ax, command.ay
-    try:
-        if not (math.isfinite(ax) and math.isfinite(ay)):
-            return f"{command!r} is not a finite DriveCommand"
-        f = command.face
-        if f is not None and not (math.isfinite(f[0]) and math.isfinite(f[1])):
-            return f"{command!r} is not a finite DriveCommand (face)"
-    except (TypeError, ValueError, IndexError):  # not numbers at all
-        return f"{command!r} is not a finite DriveCommand"
-    return None
-
-
 def within_limits(command: object, world: WorldState) -> str | None:
     """None for a finite ``DriveCommand`` a robot takes (each axis within ``ACC_LIMIT``; a
     brake always passes), else why not."""
-    why = _finite(command)
+    why = command_problem(command)
     if why is not None or command.brake:  # type: ignore[union-attr]
         return why
     ax, ay = command.ax, command.ay  # type: ignore[union-attr]
@@ -77,7 +61,7 @@ def within_limits(command: object, world: WorldState) -> str | None:
 
 def within_a_max(command: object, world: WorldState) -> str | None:
     """None for a finite ``DriveCommand`` of at most ``A_MAX`` (a brake always passes)."""
-    why = _finite(command)
+    why = command_problem(command)
     if why is not None or command.brake:  # type: ignore[union-attr]
         return why
     a = math.hypot(command.ax, command.ay)  # type: ignore[union-attr]

@@ -168,6 +168,19 @@ def test_a_fallback_whose_command_is_rejected_is_used_if_finite_but_never_nan():
     assert not root.last_trace.verified[0].ok
 
 
+@pytest.mark.parametrize("fault", ["not_numbers", "face_short", "nan"])
+def test_a_fallback_or_a_root_commanding_no_numbers_is_a_stop_not_an_exception(fault):
+    """A plug-in's ``DriveCommand("1", 0)`` is a wrong command like NaN: the fallback is not
+    used, and a tree whose root gives it out sends a stop (the check once raised TypeError
+    there, past the arbitrator's guard)."""
+    root = PriorityArbitrator("root", [Option(BadCommand("bad", fault), fallback=True)])
+    assert root.command(W) == DriveCommand.stop() and root.active is None
+    assert not root.last_trace.verified[0].ok
+    ticker = TreeTicker(PriorityArbitrator("root", [BadCommand("bad", fault)], accept_all))
+    assert ticker.tick(W) == DriveCommand.stop()
+    assert ticker.leaf == "bad"  # the option chose it; the ticker's last guard stopped it
+
+
 def test_trace_to_dict_keeps_its_keys_and_adds_the_verdicts():
     a = Commanding("a", DriveCommand(math.nan, 0.0))
     root = PriorityArbitrator("root", [a, Scripted("b", 1.0, inv=True)])

@@ -8,7 +8,10 @@ wire. The numbers here are the protocol's own (``docs/protocol.md``); the contro
 import math
 from dataclasses import dataclass
 
-from tribots.core.constants import CYCLE_DT
+from tribots.core.constants import (
+    ACC_MAX_WIRE,  # noqa: F401 - one of the limits below, kept in tribots.core for behaviours
+    CYCLE_DT,
+)
 from tribots.core.types import DriveCommand, SensorFrame
 
 PROTOCOL_VERSION = 1
@@ -42,8 +45,6 @@ VEL_MAX = 20.0
 """Velocities (m/s) per axis."""
 OMEGA_MAX_WIRE = 50.0
 """Heading rates (rad/s)."""
-ACC_MAX_WIRE = 20.0
-"""Commanded acceleration per axis (m/s^2); the robot side clips the magnitude to ``a_max``."""
 CASE_COUNT_MAX = 50_000
 """Largest test set a reset may name: the standard set. A simulator draws the whole set to
 take one case; 50,000 take ~50-80 ms here, inside the watchdog's 100 ms (10^6 took 1.5 s, a

@@ -29,6 +29,11 @@ CONTACT_FRONT_DISTANCE = FACE_X + BALL_RADIUS
 A_MAX = 4.0
 """Largest commanded acceleration in m/s^2."""
 
+ACC_MAX_WIRE = 20.0
+"""Commanded acceleration per axis (m/s^2) the link carries; the robot side clips the
+magnitude to its ``a_max`` (``drivers.protocol`` refuses more, the default command verifier
+of ``behaviours.verification`` rejects more)."""
+
 # Orientation controller.
 HEADING_GAIN = 8.0
 OMEGA_MAX = 3.0
