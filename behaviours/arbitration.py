@@ -178,6 +178,10 @@ class Arbitrator(Behaviour):
                 f"{self.kind or type(self).__name__} options take no flag {unknown[0]!r}"
             )
         opt = Option(behaviour, bool(non_interruptible), bool(fallback), float(hold_out), **flags)
+        if opt.non_interruptible and opt.interruptible:
+            raise ValueError(
+                f"{behaviour.name!r} cannot be both interruptible and non_interruptible"
+            )
         self.options.append(self._check_option(opt))
         self._option_names.add(behaviour.name)
         behaviour._parent = self
@@ -330,8 +334,11 @@ class Arbitrator(Behaviour):
         opt = self.options[c]
         r = self._call(c, "commitment", world, opt.behaviour.commitment, world)
         if not r:
-            why = r.reason if isinstance(r, Raised) else _why(opt.behaviour, "commitment failed")
-            tick.passed[c] = f"commitment failed: {why}" if not isinstance(r, Raised) else why
+            tick.passed[c] = (
+                r.reason
+                if isinstance(r, Raised)
+                else f"commitment failed: {_why(opt.behaviour, 'commitment failed')}"
+            )
             self._release(world)
             return None
         tick.committed = True
@@ -353,6 +360,13 @@ class Arbitrator(Behaviour):
         if c is not None:
             self.current = None
             self._lose(c, world)
+
+    def _let_go(self, i: int, world: WorldState) -> None:
+        """Option ``i``, given control to be asked and found wanting, loses it again."""
+        if i == self.current:
+            self._release(world)
+        else:
+            self._lose(i, world)
 
     def _applicable(self, world: WorldState, tick: Tick) -> Iterator[int]:
         """Step 2, lazily: each applicable option's index, in list order."""
@@ -420,10 +434,7 @@ class Arbitrator(Behaviour):
         if why is None:
             return cmd
         self._failed(i, tick, why)
-        if was_current:
-            self._release(world)
-        else:
-            self._lose(i, world)
+        self._let_go(i, world)
         return None
 
     def _ask(self, i: int, world: WorldState, tick: Tick) -> DriveCommand | None:

@@ -28,7 +28,7 @@ scenario runner both use it)::
     cmd = ticker.tick(world)       # decide and command
     ticker.trace.lines()           # why
 
-A command that is not a finite ``DriveCommand`` within the drive's limit is rejected by the
+A command that is not a finite ``DriveCommand`` within the link's limit is rejected by the
 default verifier (:mod:`behaviours.verification`), and the next option is tried, so a faulty
 option cannot send NaN to the drive; an option that raises is a failed check
 (:mod:`behaviours.failures`).

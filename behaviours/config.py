@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from behaviours.base import Behaviour, resolve_path
+from behaviours.params import is_nonnegative
 from behaviours.registry import BehaviourType, UnknownBehaviour, behaviour_types, get_type
 
 __all__ = [
@@ -71,20 +72,19 @@ def option_flags(factory: object) -> dict[str, type]:
     return dict(flags) if isinstance(flags, dict) else {f: bool for f in FLAGS}
 
 
-def _check_flag(key: str, kind: type, value: object) -> str | None:
-    """None if ``value`` fits the flag, else what it must be."""
+def _check_flag(kind: type, value: object) -> str | None:
+    """None if ``value`` fits a flag of type ``kind``, else what it must be."""
     if kind is bool:
         return None if isinstance(value, bool) else "true or false"
     if kind is float:
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        return None if ok and math.isfinite(value) and value >= 0 else "a number >= 0"
+        return None if is_nonnegative(value) else "a number >= 0"
     if kind is str:
         return None if isinstance(value, str) and value else "a non-empty string"
     if isinstance(kind, tuple):  # e.g. (float, str): a number or a name
         for k in kind:
-            if _check_flag(key, k, value) is None:
+            if _check_flag(k, value) is None:
                 return None
-        return " or ".join(filter(None, (_check_flag(key, k, None) for k in kind)))
+        return " or ".join(filter(None, (_check_flag(k, None) for k in kind)))
     return None
 
 
@@ -102,9 +102,9 @@ class Node:
     options: list["Node"] = field(default_factory=list)
     non_interruptible: bool = False
     where: str = ""
+    """The table it comes from, for messages (``[behaviours.catch]``)."""
     flags: dict[str, object] = field(default_factory=dict)
     """Its flags in the parent's list besides ``non_interruptible`` (fallback, cost ...)."""
-    """The table it comes from, for messages (``[behaviours.catch]``)."""
 
     def walk(self):
         yield self
@@ -362,7 +362,7 @@ def loads_config(
         for k, kind in pflags.items():
             if k in FLAGS or k not in table:
                 continue
-            must = _check_flag(k, kind, table[k])
+            must = _check_flag(kind, table[k])
             if must is not None:
                 raise err(where, f"{k!r} must be {must}, got {table[k]!r}")
             flags[k] = table[k]

@@ -28,6 +28,7 @@ from typing import Any
 from behaviours.arbitration import Arbitrator, Option, Tick
 from behaviours.base import Behaviour
 from behaviours.failures import Raised
+from behaviours.params import nonnegative
 from tribots.core.callables import ExternalPolicyError, load_callable
 from tribots.core.types import DriveCommand, WorldState
 
@@ -50,9 +51,7 @@ def load_cost(spec: object, behaviour: Behaviour) -> float | CostEstimator:
     if isinstance(spec, bool):
         raise ValueError(f"cost of {behaviour.name!r} must be a number or a callable, got {spec!r}")
     if isinstance(spec, int | float):
-        if not (math.isfinite(spec) and spec >= 0):
-            raise ValueError(f"cost of {behaviour.name!r} must be a number >= 0, got {spec!r}")
-        return float(spec)
+        return nonnegative(f"cost of {behaviour.name!r}", spec)
     if callable(spec):
         return spec  # type: ignore[return-value]
     if isinstance(spec, str) and spec:
@@ -93,13 +92,8 @@ class CostArbitrator(Arbitrator):
         super().__init__(name, options, verifier)
 
     def _check_option(self, o: Option) -> Option:
-        b = o.behaviour
-        if o.non_interruptible and o.interruptible:
-            raise ValueError(f"{b.name!r} cannot be both interruptible and non_interruptible")
-        a = o.activation_cost
-        if isinstance(a, bool) or not (isinstance(a, int | float) and math.isfinite(a) and a >= 0):
-            raise ValueError(f"activation_cost of {b.name!r} must be a number >= 0, got {a!r}")
-        self._estimators.append(load_cost(o.cost, b))
+        nonnegative(f"activation_cost of {o.behaviour.name!r}", o.activation_cost)
+        self._estimators.append(load_cost(o.cost, o.behaviour))
         return o
 
     def keeps(self, option: Option) -> bool:
@@ -135,10 +129,7 @@ class CostArbitrator(Arbitrator):
             if isinstance(cost, str):
                 tick.held.pop(i, None)
                 self._failed(i, tick, cost)
-                if i == self.current:
-                    self._release(world)
-                else:
-                    self._lose(i, world)
+                self._let_go(i, world)
                 continue
             tick.notes[i] = f"cost {cost:.3g}"
             priced.append((cost, i))

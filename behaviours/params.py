@@ -7,7 +7,7 @@ from. Angles are in degrees.
 
 import math
 
-__all__ = ["between", "count", "degrees", "positive", "require"]
+__all__ = ["between", "count", "degrees", "is_nonnegative", "nonnegative", "positive", "require"]
 
 
 def require(cond: bool, what: str) -> None:
@@ -21,6 +21,17 @@ def positive(name: str, v: float) -> float:
     v = float(v)
     require(math.isfinite(v) and v > 0.0, f"{name} must be a positive number, got {v!r}")
     return v
+
+
+def is_nonnegative(v: object) -> bool:
+    """A finite number >= 0, not a bool (``true`` is no weight)."""
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+
+
+def nonnegative(name: str, v: object) -> float:
+    """A finite number >= 0 (not a bool)."""
+    require(is_nonnegative(v), f"{name} must be a number >= 0, got {v!r}")
+    return float(v)  # type: ignore[arg-type]
 
 
 def degrees(name: str, v: float, hi: float = 180.0) -> float:

@@ -13,13 +13,13 @@ only when there are at least two options to order, so one tree's draws do not de
 another's.
 """
 
-import math
 import random
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 from behaviours.arbitration import Arbitrator, Option, Tick
 from behaviours.base import Behaviour
+from behaviours.params import nonnegative
 from tribots.core.types import WorldState
 
 __all__ = ["RandomArbitrator"]
@@ -58,12 +58,7 @@ class RandomArbitrator(Arbitrator):
         super().__init__(name, options, verifier)
 
     def _check_option(self, o: Option) -> Option:
-        b = o.behaviour
-        if o.non_interruptible and o.interruptible:
-            raise ValueError(f"{b.name!r} cannot be both interruptible and non_interruptible")
-        w = o.weight
-        if isinstance(w, bool) or not (isinstance(w, int | float) and math.isfinite(w) and w >= 0):
-            raise ValueError(f"weight of {b.name!r} must be a number >= 0, got {w!r}")
+        nonnegative(f"weight of {o.behaviour.name!r}", o.weight)
         return o
 
     def keeps(self, option: Option) -> bool:

@@ -283,3 +283,34 @@ def test_the_example_strategy_tree_runs_through_tribots_run():
     assert all(e["outcome"] in ("intercept", "contact") for e in d["episode_results"])
     assert d["behaviour_failures"] == {}
     assert set(d["usage"]["share_of_ticks"]) <= {"catch", "chase", "approach", "chase_any", "stop"}
+
+
+@pytest.mark.parametrize(
+    ("value", "ok"),
+    [
+        (0, True),
+        (0.0, True),
+        (5e-324, True),
+        (1e308, True),
+        (-5e-324, False),  # just below 0
+        (-0.1, False),
+        (math.inf, False),
+        (math.nan, False),
+        (True, False),  # a bool is no number here
+        ("1", False),
+        (None, False),
+    ],
+)
+def test_the_number_checks_of_weights_costs_and_flags(value, ok):
+    """One check (``behaviours.params.is_nonnegative``) serves a weight, an activation cost,
+    a fixed cost and a tree file's number flags: at 0 and just below, inf, NaN, a bool."""
+    from behaviours.params import is_nonnegative, nonnegative
+
+    assert is_nonnegative(value) is ok
+    b = Scripted("a", 1.0, inv=True)
+    if ok:
+        assert nonnegative("weight", value) == float(value)
+        RandomArbitrator("r", [Option(b, weight=value)])
+    else:
+        with pytest.raises(ValueError, match="weight of 'a' must be a number >= 0"):
+            RandomArbitrator("r", [Option(b, weight=value)])
