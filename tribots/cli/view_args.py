@@ -9,7 +9,7 @@ from typing import Any
 from tribots.cli.common import UsageError, bounded, emit
 
 DEFAULT_PORT = 8766
-"""The port the view serves on unless told (``tribots.view.server.DEFAULT_PORT``)."""
+"""The port ``--view`` serves on unless told (``ViewServer`` itself takes any free one)."""
 
 
 def add_view_args(g: Any, what: str) -> None:

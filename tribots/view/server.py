@@ -29,9 +29,8 @@ from websockets.http11 import Request, Response
 from tribots.view.outbox import Outbox
 from tribots.view.pacing import Pacer
 
-__all__ = ["DEFAULT_PORT", "PERIOD_S", "ViewServer"]
+__all__ = ["PERIOD_S", "ViewServer"]
 
-DEFAULT_PORT = 8766
 PERIOD_S = 0.05
 """Sends at most every 50 ms: 20 updates a second, at least the 10 the page needs."""
 POLL_S = 0.002
