@@ -80,3 +80,18 @@ def test_more_losses_than_allowed_in_one_call_raise(quick_loss):
         assert echo.seen == 6
     finally:
         echo.close()
+
+
+@pytest.mark.parametrize(("drop", "raises"), [(5, False), (6, True)])
+def test_at_most_max_lost_losses_in_one_call(quick_loss, drop, raises):
+    """max_lost (5) losses in the connection's call still connect; one more raises."""
+    echo = DroppingEcho(drop=drop)
+    try:
+        if raises:
+            with pytest.raises(zmq.Again):
+                tf.BareClient(echo.endpoint, b"x")
+        else:
+            with tf.BareClient(echo.endpoint, b"x") as c:
+                assert c.lost == 5
+    finally:
+        echo.close()
