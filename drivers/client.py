@@ -95,7 +95,8 @@ class Driver:
         self._stale_since: float | None = clock()
         self._was_stale = True
         self._pending: P.Frame | None = None
-        self._pending_wire: dict | None = None
+        self._pending_bytes = b""
+        """The bytes ``_pending`` came in: what the log keeps of it (decoded only if logged)."""
         self.ctx: zmq.Context | None = None
         self.sock: zmq.Socket | None = None
         self._poller: zmq.Poller | None = None
@@ -185,16 +186,12 @@ class Driver:
 
     # ------------------------------------------------------------------ sending
 
-    def _send(self, msg: P.Message | dict) -> dict | None:
-        """Send ``msg`` (a message, or the wire map of a command) without blocking; its wire
-        map if it left, else None."""
+    def _send(self, msg: P.Message | bytes) -> bytes | None:
+        """Send ``msg`` (a message, or a command's bytes) without blocking; its bytes if it
+        left, else None. ``ValueError`` if the other side would drop the message."""
         if self.sock is None:
             return None
-        if type(msg) is dict:
-            d = P.check_wire(msg, self.version)  # ValueError if the other side would drop it
-        else:
-            d = P.checked_wire(msg, self.version)
-        data = P.pack_checked(d)
+        data = msg if type(msg) is bytes else P.encode(msg, self.version)
         try:
             self.sock.send(data, flags=zmq.NOBLOCK)
         except zmq.Again:
@@ -205,7 +202,7 @@ class Driver:
             log.warning("controller: send failed: %s", e)
             return None
         self._last_tx = self.clock()
-        return d
+        return data
 
     def send(self, cmd: DriveCommand, frame_seq: int = -1) -> int | None:
         """Send a drive command answering frame ``frame_seq``; its seq, or None if not sent.
@@ -219,16 +216,17 @@ class Driver:
         self._cmd_seq += 1
         now = self.clock()
         try:
-            d = self._send(P.cmd_wire(self._cmd_seq, cmd, frame_seq, now, self.version))
+            data = self._send(P.encode_cmd(self._cmd_seq, cmd, frame_seq, now, self.version))
         except ValueError as e:
             self.counts["invalid_command"] += 1
             log.error("controller: the controller produced an invalid command (%s); braking", e)
-            msg = P.Command(self._cmd_seq, DriveCommand.stop(), frame_seq, now)
-            d = self._send(msg)
-        if d is None:
+            cmd = DriveCommand.stop()
+            data = self._send(P.Command(self._cmd_seq, cmd, frame_seq, now))
+        if data is None:
             return None
         self.counts["cmd"] += 1
-        self._record("cmd", d)
+        if self.recorder is not None or self._early is not None:
+            self._record("cmd", P.cmd_wire(self._cmd_seq, cmd, frame_seq, now, self.version))
         return self._cmd_seq
 
     def reset(
@@ -238,10 +236,11 @@ class Driver:
         if not self.connected:
             return None
         self._reset_seq += 1
-        d = self._send(P.Reset(self._reset_seq, state, case))
-        if d is None:
+        msg = P.Reset(self._reset_seq, state, case)
+        if self._send(msg) is None:
             return None
-        self._record("reset", d)
+        if self.recorder is not None or self._early is not None:
+            self._record("reset", P.to_wire(msg, self.version))
         return self._reset_seq
 
     def ping(self) -> int | None:
@@ -277,7 +276,7 @@ class Driver:
                 self._last_seq = f.sensor.seq
                 self.last_frame = f
                 self.counts["frame"] += 1
-                self._record("frame", self._pending_wire)
+                self._record_received("frame", self._pending_bytes)
                 return f
             left = deadline - now
             if left <= 0 or self._poller is None:
@@ -326,12 +325,12 @@ class Driver:
                 return
 
     def _handle(self, data: bytes) -> None:
-        d = P.unpack(data)
-        msg = P.from_wire(d, accept=P.CONTROLLER_ACCEPTS, version=self.version)
+        msg = P.decode(data, accept=P.CONTROLLER_ACCEPTS, version=self.version)
         now = self.clock()
         if type(msg) is P.Frame and self.welcome is not None:  # the message of every cycle
-            self._on_frame(msg, d, now)
+            self._on_frame(msg, data, now)
             return
+        d = P.unpack(data)  # what the log keeps of the other messages: the map received
         if isinstance(msg, P.Welcome):
             if msg.version not in P.SUPPORTED_VERSIONS:
                 raise P.BadMessage("version", f"welcome picks version {msg.version}")
@@ -371,7 +370,7 @@ class Driver:
             raise P.BadMessage("peer", f"a {type(msg).__name__.lower()} before the welcome")
         self._last_rx = now
         if isinstance(msg, P.Frame):
-            self._on_frame(msg, d, now)
+            self._on_frame(msg, data, now)
         elif isinstance(msg, P.Status):
             self.last_status = msg
             self.motors_stopped = msg.motors_stopped
@@ -387,14 +386,14 @@ class Driver:
         elif isinstance(msg, P.Pong):
             self.last_pong = msg
 
-    def _on_frame(self, msg: P.Frame, d: dict, now: float) -> None:
+    def _on_frame(self, msg: P.Frame, data: bytes, now: float) -> None:
         """A frame in session: the newest waits to be handed out; one out of order is bad."""
         self._last_rx = now
         if msg.sensor.seq <= self._last_seq:
             raise P.BadMessage("order", f"frame {msg.sensor.seq} after {self._last_seq}")
         self._skip_pending()
         self._pending = msg
-        self._pending_wire = d
+        self._pending_bytes = data
         self._last_seq = msg.sensor.seq
         self.motors_stopped = msg.sensor.motors_stopped
 
@@ -424,12 +423,17 @@ class Driver:
             else:
                 self.counts["early_dropped"] += 1
 
+    def _record_received(self, kind: str, data: bytes) -> None:
+        """Log the map a message came as, unpacked only if something is logged."""
+        if self.recorder is not None or self._early is not None:
+            self._record(kind, P.unpack(data))
+
     def _skip_pending(self) -> None:
         """Drop the frame waiting to be handed out, counted and recorded as skipped."""
         if self._pending is None:
             return
         self.counts["superseded"] += 1
-        self._record("frame_skipped", self._pending_wire)
+        self._record_received("frame_skipped", self._pending_bytes)
         self._pending = None
 
     def _service_due(self, now: float) -> float:

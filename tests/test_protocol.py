@@ -82,11 +82,12 @@ def test_every_message_round_trips(msg):
 def test_doc_example_bytes_are_what_the_encoder_writes():
     """The hex dump in docs/protocol.md is the real encoding of its example command."""
     text = DOC.read_text()
-    block = text.split("Example, a command (95 bytes):")[1].split("```")[1]
+    block = text.split("Example, a command (111 bytes)")[1].split("```")[1]
     doc_bytes = bytes.fromhex(" ".join(re.findall(r"\b[0-9a-f]{2}\b", block)))
     msg = P.Command(42, DriveCommand(1.5, -0.5, face=(2.0, 0.25)), 41, 12.5)
     assert P.encode(msg) == doc_bytes
-    assert len(doc_bytes) == 95
+    assert len(doc_bytes) == 111
+    assert P.decode(doc_bytes) == msg
 
 
 def test_direction_is_checked():

@@ -27,8 +27,9 @@ def test_frame_wire_is_the_frames_map_at_every_bound(version):
         d = P.frame_wire(*_fields(f), version=version)
         assert d == P.to_wire(f, version) and list(d) == list(P.to_wire(f, version))
         if version == P.PROTOCOL_VERSION:
-            assert P.pack_checked(P.check_wire(d)) == P.encode(f)
-            assert P.decode(P.encode(f)) == f
+            data = P.encode(f)  # its fixed layout: another encoding of the same map
+            assert P.unpack(data) == d and list(P.unpack(data)) == list(d)
+            assert P.decode(P.pack_checked(P.check_wire(d))) == P.decode(data) == f
 
 
 def _cmd(ax: float, ay: float = 0.0, face=None) -> DriveCommand:

@@ -12,6 +12,8 @@ as one namespace (``from drivers import protocol as P``):
   :class:`BadMessage` for anything that is not exactly a valid message, and nothing else);
 - :mod:`~drivers.protocol.fields`: the typed, range-checked field access decoding uses;
 - :mod:`~drivers.protocol.hot`: the fast path of validation for the messages of every cycle;
+- :mod:`~drivers.protocol.layout`: the fixed byte layouts of frame and command, packed and
+  read with one struct call;
 - :mod:`~drivers.protocol.drops`: :class:`DropCounter`, how both sides count what they drop.
 """
 
@@ -22,6 +24,8 @@ from drivers.protocol.encode import (
     checked_wire,
     cmd_wire,
     encode,
+    encode_cmd,
+    encode_frame,
     frame_wire,
     pack,
     pack_checked,
@@ -128,6 +132,8 @@ __all__ = [
     "cmd_wire",
     "decode",
     "encode",
+    "encode_cmd",
+    "encode_frame",
     "frame_wire",
     "from_wire",
     "pack",

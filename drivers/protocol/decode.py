@@ -11,6 +11,7 @@ import msgpack
 
 from drivers.protocol.fields import Fields, type_name
 from drivers.protocol.hot import HOT
+from drivers.protocol.layout import decode_fixed
 from drivers.protocol.messages import (
     ACC_MAX_WIRE,
     CASE_COUNT_MAX,
@@ -104,10 +105,18 @@ def decode(
 
     ``accept`` limits the message types (:data:`CONTROLLER_ACCEPTS`, :data:`ROBOT_ACCEPTS`);
     ``version`` is the session's version, which every message but hello, welcome and error
-    must carry.
+    must carry. A frame or command in its fixed layout (:mod:`drivers.protocol.layout`, what
+    this package writes) is read with one struct call; anything else is unpacked and parsed.
     """
+    if type(data) is bytes:
+        msg = decode_fixed(data, version)
+        if msg is not None and (accept is None or _KIND[type(msg)] in accept):
+            return msg
     d = unpack(data)
     return from_wire(d, accept=accept, version=version)
+
+
+_KIND = {Frame: "frame", Command: "cmd"}
 
 
 def from_wire(

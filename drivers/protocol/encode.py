@@ -1,5 +1,10 @@
 """Messages to bytes: the wire map of each message, checked before it is packed.
 
+Frames and commands, the messages of every cycle, are written in their fixed layouts
+(:mod:`drivers.protocol.layout`: every number in a slot of fixed width, checked slot by slot
+and packed by one struct call, :func:`encode_frame`, :func:`encode_cmd`); a field that does not
+fit a layout sends them down the path of every other message, which refuses it saying why.
+
 The map is correct by construction in its shape (the keys, the nesting, numbers written as
 floats, flags as bools); what a message's values could still get wrong (a NaN, a number out
 of range, a name too long) is checked on the map by the same rules the receiving side
@@ -16,6 +21,7 @@ import msgpack
 
 from drivers.protocol.decode import from_wire
 from drivers.protocol.hot import HOT
+from drivers.protocol.layout import cmd_bytes, frame_bytes
 from drivers.protocol.messages import (
     MAX_MESSAGE_BYTES,
     PROTOCOL_VERSION,
@@ -219,10 +225,54 @@ def pack_checked(d: dict[str, Any], kind: str = "message") -> bytes:
     return data
 
 
+def encode_frame(
+    seq: int,
+    t: float,
+    robot_pose: tuple[float, ...] | None,
+    odometry: tuple[float, ...],
+    ball: tuple[float, ...] | None,
+    motors_stopped: bool,
+    cmd_seq: int,
+    episode: EpisodeInfo | None = None,
+    truth: Truth | None = None,
+    version: int = PROTOCOL_VERSION,
+) -> bytes:
+    """The bytes of a frame from its fields (the bridge's every cycle); ``ValueError`` if the
+    other side would drop it."""
+    data = frame_bytes(
+        seq, t, robot_pose, odometry, ball, motors_stopped, cmd_seq, episode, truth, version
+    )
+    if data is not None:
+        return data
+    d = frame_wire(
+        seq, t, robot_pose, odometry, ball, motors_stopped, cmd_seq, episode, truth, version
+    )
+    return pack_checked(check_wire(d, version), "frame")
+
+
+def encode_cmd(
+    seq: int, cmd: DriveCommand, frame_seq: int, t: float, version: int = PROTOCOL_VERSION
+) -> bytes:
+    """The bytes of a command from its fields (the controller's every cycle); ``ValueError``
+    if the other side would drop it."""
+    data = cmd_bytes(seq, cmd, frame_seq, t, version)
+    if data is not None:
+        return data
+    return pack_checked(check_wire(cmd_wire(seq, cmd, frame_seq, t, version), version), "cmd")
+
+
 def encode(msg: Message, version: int = PROTOCOL_VERSION) -> bytes:
     """The bytes of ``msg``.
 
     Raises ``ValueError`` if ``msg`` is not a valid message (a NaN, a number out of range, too
     big): this side never sends what the other side would drop.
     """
+    if type(msg) is Frame:
+        f = msg.sensor
+        return encode_frame(
+            f.seq, f.t, f.robot_pose, f.odometry, f.ball, f.motors_stopped, msg.cmd_seq,
+            msg.episode, msg.truth, version,
+        )  # fmt: skip
+    if type(msg) is Command:
+        return encode_cmd(msg.seq, msg.cmd, msg.frame_seq, msg.t, version)
     return pack_checked(checked_wire(msg, version), TYPE_NAMES[type(msg)])

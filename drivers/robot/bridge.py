@@ -256,17 +256,17 @@ class Bridge:
 
     # ------------------------------------------------------------------ sending
 
-    def _send(self, ident: bytes, msg: P.Message | dict) -> bool:
-        """Send ``msg`` (a message, or the wire map of a frame) without blocking."""
+    def _send(self, ident: bytes, msg: P.Message | bytes) -> bool:
+        """Send ``msg`` (a message, or a frame's bytes) without blocking."""
         assert self.sock is not None
-        try:
-            if type(msg) is dict:
-                data = P.pack_checked(P.check_wire(msg, self.version), "frame")
-            else:
+        if type(msg) is bytes:
+            data = msg
+        else:
+            try:
                 data = P.encode(msg, self.version)
-        except ValueError as e:
-            self._refused(e)
-            return False
+            except ValueError as e:
+                self._refused(e)
+                return False
         try:
             self.sock.send_multipart([ident, data], flags=zmq.NOBLOCK)
         except zmq.Again:
@@ -302,14 +302,14 @@ class Bridge:
         cmd_seq = self.cmd.seq if self.cmd is not None else -1
         truth = r.truth if self.peer_truth else None
         try:
-            d = P.frame_wire(
+            data = P.encode_frame(
                 self.frame_seq, r.t, r.robot_pose, r.odometry, r.ball, self.watchdog.stopped,
                 cmd_seq, r.episode, truth, self.version,
             )  # fmt: skip
         except ValueError as e:  # a reading that is no number, as encoding a frame refuses it
             self._refused(e)
             return
-        if self._send(self.peer, d):
+        if self._send(self.peer, data):
             self.frame_seq += 1
             self.counts["frame"] += 1
 
