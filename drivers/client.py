@@ -97,9 +97,13 @@ class Driver:
         self._pending: P.Frame | None = None
         self._pending_bytes = b""
         """The bytes ``_pending`` came in: what the log keeps of it (decoded only if logged)."""
+        self._lockstep = False
+        """The session's robot side answers each command with one frame (its welcome says)."""
         self.ctx: zmq.Context | None = None
         self.sock: zmq.Socket | None = None
         self._poller: zmq.Poller | None = None
+        self._rcvtimeo = -1
+        """The socket's receive timeout (ms) as last set: set again only when it changes."""
 
     # ------------------------------------------------------------------ lifetime
 
@@ -126,6 +130,7 @@ class Driver:
             apply_client_keys(sock, self.curve)
         sock.connect(self.endpoint)
         self.sock = sock
+        self._rcvtimeo = -1
         self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
 
@@ -258,17 +263,18 @@ class Driver:
         """The newest frame not handed out before, waiting at most ``timeout`` seconds."""
         now = self.clock()
         deadline = now + max(0.0, timeout)
-        ready: bool | None = None  # whether a message waits: not known yet
-        if timeout > 0.0 and self._pending is None and self._poller is not None:
-            # Waiting anyway: the blocking poll says whether a message waits, as a zero one
-            # first would (in lockstep it never does: the frame is still on its way), for no
-            # longer than until the service is due.
+        first: list[bytes] | None = None  # a message the wait received
+        waited = False
+        if timeout > 0.0 and self._pending is None and self.sock is not None:
+            # Waiting anyway: the blocking receive says whether a message waits, as a zero
+            # poll first would (in lockstep it never does: the frame is still on its way), for
+            # no longer than until the service is due.
             wait = min(timeout, self._service_due(now) - now)
             if wait > 0.0:
-                ready = bool(self._poller.poll(max(1, int(wait * 1000))))
+                first, waited = self._receive_within(wait), True
         while True:
-            if ready is not False:
-                self._drain(ready)
+            if first is not None or not waited:
+                self._drain(first)
             now = self.clock()
             self._service(now)
             if self._pending is not None:
@@ -279,10 +285,10 @@ class Driver:
                 self._record_received("frame", self._pending_bytes)
                 return f
             left = deadline - now
-            if left <= 0 or self._poller is None:
+            if left <= 0 or self.sock is None:
                 return None
             wait = min(left, self.hello_interval, self.heartbeat_s)
-            ready = bool(self._poller.poll(max(1, int(wait * 1000))))  # blocks until one comes
+            first, waited = self._receive_within(wait), True  # blocks until one comes
 
     def wait_frame(
         self, timeout: float, pred: Callable[[P.Frame], bool] | None = None
@@ -296,31 +302,56 @@ class Driver:
             if self.clock() >= deadline:
                 return None
 
-    def _drain(self, ready: bool | None = None) -> None:
-        """Handle what has arrived, for at most ``DRAIN_BUDGET_S``. ``ready``: the poller has
-        just said a message waits. The poller is asked, not the socket, whether another one
-        does: a refused receive (``zmq.Again``) costs twice a poll here, on every cycle."""
+    def _receive_within(self, wait: float) -> list[bytes] | None:
+        """A message, waiting for it at most ``wait`` seconds (whole milliseconds, at least
+        one); None if none came. The socket's own blocking receive: a poll and then a receive
+        cost a quarter more of the round trip here (``tribots bench link``)."""
+        assert self.sock is not None
+        ms = max(1, int(wait * 1000))
+        if ms != self._rcvtimeo:
+            self.sock.setsockopt(zmq.RCVTIMEO, ms)
+            self._rcvtimeo = ms
+        try:
+            return self.sock.recv_multipart()
+        except zmq.Again:
+            return None
+        except zmq.ZMQError as e:
+            log.warning("controller: receive failed: %s", e)
+            return None
+
+    def _drain(self, first: list[bytes] | None = None) -> None:
+        """Handle ``first`` (a message just received) and what else has arrived, for at most
+        ``DRAIN_BUDGET_S``. The poller is asked, not the socket, whether another message
+        waits: a refused receive (``zmq.Again``) costs twice a poll here, on every cycle. In
+        lockstep it is not asked after a frame: one frame answers each command, and anything
+        behind it (a ping) is read by the next poll."""
         if self.sock is None:
             return
         poller = self._poller
-        if not ready and poller is not None and not poller.poll(0):
+        if first is None and poller is not None and not poller.poll(0):
             return
         t_end = self.clock() + DRAIN_BUDGET_S
+        parts = first
         while self.clock() < t_end:
-            try:
-                parts = self.sock.recv_multipart(flags=zmq.NOBLOCK)
-            except zmq.Again:
-                return
-            except zmq.ZMQError as e:
-                log.warning("controller: receive failed: %s", e)
-                return
+            if parts is None:
+                try:
+                    parts = self.sock.recv_multipart(flags=zmq.NOBLOCK)
+                except zmq.Again:
+                    return
+                except zmq.ZMQError as e:
+                    log.warning("controller: receive failed: %s", e)
+                    return
             if len(parts) != 1:
                 self.drops.drop(P.BadMessage("multipart", f"{len(parts)} parts, a message is one"))
+                parts = None
                 continue
+            data, parts = parts[0], None
             try:
-                self._handle(parts[0])
+                self._handle(data)
             except P.BadMessage as e:
                 self.drops.drop(e, f"robot side {self.endpoint}")
+            if self._lockstep and self._pending is not None:
+                return
             if poller is not None and not poller.poll(0):
                 return
 
@@ -336,6 +367,7 @@ class Driver:
                 raise P.BadMessage("version", f"welcome picks version {msg.version}")
             first = self.welcome is None
             self.welcome, self.version = msg, msg.version
+            self._lockstep = msg.mode == "lockstep"
             self._last_seq = -1
             self._skip_pending()  # the old session's frame: never handed out, still logged
             self._last_rx = now

@@ -92,6 +92,8 @@ class Bridge:
         self.ctx: zmq.Context | None = None
         self.sock: zmq.Socket | None = None
         self._poller: zmq.Poller | None = None
+        self._rcvtimeo = -1
+        """The socket's receive timeout (ms) as last set: set again only when it changes."""
         self._auth = None
         self.bound: str | None = None
         self.t0 = time.monotonic()
@@ -117,6 +119,7 @@ class Bridge:
             self.close()
             raise
         self.sock = sock
+        self._rcvtimeo = -1
         self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
         self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
@@ -168,8 +171,6 @@ class Bridge:
         assert self.sock is not None and self.bound is not None
         if on_ready is not None:
             on_ready(self.bound)
-        poller = self._poller
-        assert poller is not None
         start = time.monotonic()
         end = start + max_seconds if max_seconds is not None else math.inf
         next_tick = start + self.cycle_s
@@ -191,9 +192,9 @@ class Bridge:
                 wake = min(wake, d)
             if self.peer is not None:
                 wake = min(wake, self.last_tx + self.heartbeat_s)
-            timeout_ms = max(0, math.ceil((wake - now) * 1000))
-            if poller.poll(timeout_ms):
-                self._drain()
+            parts = self._receive_within(max(0, math.ceil((wake - now) * 1000)))
+            if parts is not None:
+                self._drain(parts)
             now = time.monotonic()
             self._check_watchdog(now)
             if self.peer is not None and now - self.last_tx >= self.heartbeat_s:
@@ -329,23 +330,42 @@ class Bridge:
 
     # ------------------------------------------------------------------ receiving
 
-    def _drain(self) -> None:
-        """Handle what has arrived, at most ``MAX_DRAIN`` messages. Whether another one waits
-        is asked of the poller: a refused receive (``zmq.Again``) costs twice a poll here.
-        After a command answered with its frame in lockstep it is not asked: the controller
-        waits for that frame, so nothing more is there but by chance, and the run loop's
-        poll, next, finds that at once."""
+    def _receive_within(self, timeout_ms: int) -> list[bytes] | None:
+        """A message, waiting for it at most ``timeout_ms`` (0: only one already there);
+        None if none came. The socket's own blocking receive: a poll and then a receive cost
+        a quarter more of a round trip here (``tribots bench link``)."""
+        assert self.sock is not None
+        if timeout_ms != self._rcvtimeo:
+            self.sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
+            self._rcvtimeo = timeout_ms
+        try:
+            return self.sock.recv_multipart()
+        except zmq.Again:
+            return None
+        except zmq.ZMQError as e:
+            log.warning("bridge: receive failed: %s", e)
+            return None
+
+    def _drain(self, first: list[bytes] | None = None) -> None:
+        """Handle ``first`` (a message just received) and what else has arrived, at most
+        ``MAX_DRAIN`` messages. Whether another one waits is asked of the poller: a refused
+        receive (``zmq.Again``) costs twice a poll here. After a command answered with its
+        frame in lockstep it is not asked: the controller waits for that frame, so nothing
+        more is there but by chance, and the run loop's receive, next, finds that at once."""
         assert self.sock is not None and self._poller is not None
         self._stranger_budget = STRANGER_BUDGET
         more = self._poller.poll
         for _ in range(MAX_DRAIN):
-            try:
-                parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
-            except zmq.Again:
-                return
-            except zmq.ZMQError as e:
-                log.warning("bridge: receive failed: %s", e)
-                return
+            if first is not None:
+                parts, first = first, None
+            else:
+                try:
+                    parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
+                except zmq.Again:
+                    return
+                except zmq.ZMQError as e:
+                    log.warning("bridge: receive failed: %s", e)
+                    return
             t_rx = time.monotonic()  # the stamp of arrival: what the watchdog counts from
             ident = parts[0]
             if not self._admit(ident, parts):
