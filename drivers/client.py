@@ -174,7 +174,10 @@ class Driver:
     @property
     def stale(self) -> bool:
         """No session, or nothing valid from the robot side for ``link_timeout``."""
-        return self.welcome is None or self.clock() - self._last_rx > self.link_timeout
+        return self._stale_at(self.clock())
+
+    def _stale_at(self, now: float) -> bool:
+        return self.welcome is None or now - self._last_rx > self.link_timeout
 
     def stats(self) -> dict:
         return {
@@ -471,13 +474,13 @@ class Driver:
     def _service_due(self, now: float) -> float:
         """When :meth:`_service` next has something to do if nothing arrives: a hello while
         stale, else the link going stale or a ping."""
-        if self.stale:
+        if self._stale_at(now):
             return self._last_hello + self.hello_interval
         return min(self._last_rx + self.link_timeout, self._last_tx + self.heartbeat_s)
 
     def _service(self, now: float) -> None:
         """Hello while there is no fresh session, pings while idle, stale bookkeeping."""
-        stale = self.stale
+        stale = self._stale_at(now)
         if stale:
             if self._stale_since is None:
                 self._stale_since = now

@@ -68,9 +68,15 @@ class Layout:
     written out in line, which a loop over the slots would cost three times over."""
 
     def __init__(self, items: Sequence[bytes | Slot]) -> None:
+        merged: list[bytes | Slot] = []
+        for item in items:  # adjacent literals as one
+            if isinstance(item, bytes) and merged and isinstance(merged[-1], bytes):
+                merged[-1] += item
+            else:
+                merged.append(item)
         fmt, template, mask = [">"], [], []
         slots: list[Slot] = []
-        for item in items:
+        for item in merged:
             if isinstance(item, bytes):
                 fmt.append(f"{len(item)}x")
                 template.append(item)
