@@ -13,6 +13,7 @@ Run one with a backend of your own: ``python -m drivers.robot --backend MODULE:F
 (the command line is :mod:`drivers.robot.__main__`).
 """
 
+import gc
 import logging
 import math
 import threading
@@ -45,6 +46,12 @@ STRANGER_BUDGET = 8
 STRANGER_MAX_BYTES = 512
 """A hello is under 200 bytes; a stranger's message larger than this is dropped unread."""
 _STRANGER_DROPPED = P.BadMessage("peer", "a stranger's message beyond its budget, unread")
+GC_EVERY = 50
+"""Messages received between two collections of the young generations (every fiftieth one, of
+everything since serving began), made once they are handled (a command's frame has gone out):
+in real time in the cycle's idle time, in lockstep while the controller decides. Automatic
+collection is off while the bridge serves, and what start-up made (a simulator's compiled
+kernels) is frozen, never walked."""
 
 
 class Bridge:
@@ -62,6 +69,7 @@ class Bridge:
         cycle_s: float = CYCLE_DT,
         watchdog_s: float = P.WATCHDOG_S,
         heartbeat_s: float = P.HEARTBEAT_S,
+        manage_gc: bool = True,
     ) -> None:
         if mode not in P.MODES:
             raise ValueError(f"mode must be one of {P.MODES}, got {mode!r}")
@@ -72,6 +80,10 @@ class Bridge:
         self.name = name or f"tribots-bridge/{backend.name}"
         self.cycle_s = cycle_s
         self.heartbeat_s = heartbeat_s
+        self.manage_gc = manage_gc
+        """Collect garbage at the moments of :data:`GC_EVERY`, not when the interpreter would."""
+        self._to_gc = GC_EVERY
+        self._gcs = 0
         self.watchdog = MotorWatchdog(watchdog_s)
         self.drops = P.DropCounter("bridge", log)
         self.bad_out = P.DropCounter("bridge", log)
@@ -171,6 +183,19 @@ class Bridge:
         assert self.sock is not None and self.bound is not None
         if on_ready is not None:
             on_ready(self.bound)
+        gc_was_on = gc.isenabled()
+        if self.manage_gc:
+            gc.freeze()
+            gc.disable()
+        try:
+            return self._serve(stop, max_seconds)
+        finally:
+            if self.manage_gc:
+                gc.unfreeze()
+                if gc_was_on:
+                    gc.enable()
+
+    def _serve(self, stop: threading.Event | None, max_seconds: float | None) -> dict:
         start = time.monotonic()
         end = start + max_seconds if max_seconds is not None else math.inf
         next_tick = start + self.cycle_s
@@ -195,6 +220,8 @@ class Bridge:
             parts = self._receive_within(max(0, math.ceil((wake - now) * 1000)))
             if parts is not None:
                 self._drain(parts)
+                if self.manage_gc and self._to_gc <= 0:
+                    self._collect()
             now = time.monotonic()
             self._check_watchdog(now)
             if self.peer is not None and now - self.last_tx >= self.heartbeat_s:
@@ -314,6 +341,12 @@ class Bridge:
             self.frame_seq += 1
             self.counts["frame"] += 1
 
+    def _collect(self) -> None:
+        """The young generations, or every fiftieth time everything since serving began."""
+        self._to_gc = GC_EVERY
+        self._gcs += 1
+        gc.collect(2 if self._gcs % 50 == 0 else 1)
+
     def _send_status(self, reason: str) -> None:
         if self.peer is None:
             return
@@ -367,6 +400,7 @@ class Bridge:
                     log.warning("bridge: receive failed: %s", e)
                     return
             t_rx = time.monotonic()  # the stamp of arrival: what the watchdog counts from
+            self._to_gc -= 1
             ident = parts[0]
             if not self._admit(ident, parts):
                 self.drops.drop(_STRANGER_DROPPED)

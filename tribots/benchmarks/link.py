@@ -4,7 +4,10 @@ For each transport (tcp on loopback, ipc) with and without CurveZMQ a ``tribots 
 --lockstep`` process is started; a :class:`drivers.client.Driver` in this process answers each
 frame with a command, and the time from sending the command to receiving the frame it caused
 is one round trip: both directions of the link, encoding and validation on both sides, and one
-simulator cycle. Episodes that end are reset (not timed).
+simulator cycle. Episodes that end are reset (not timed). Garbage is collected as the control
+loop collects it (:mod:`tribots.runtime.loop`): start-up frozen, automatic collection off, the
+young generations collected between the turns below, untimed; the bridge collects its own
+just after a frame has gone out (:data:`drivers.robot.bridge.GC_EVERY`).
 
 Each is set beside its floor (``*_bare_rtt_us_*``, :mod:`tribots.benchmarks.transport_floor`):
 a bare pyzmq DEALER/ROUTER round trip of messages of the same sizes on the same transport,
@@ -23,6 +26,7 @@ stops it is told of are measured without the stranger (the floor, before and aft
 it, in the same run; ``flood_interval_p99_ratio`` is the one over the other.
 """
 
+import gc
 import json
 import math
 import os
@@ -127,8 +131,13 @@ def _measure(
             frame = latest[0]
             server0, echo0 = process_cpu_s(server_pid), process_cpu_s(echo_pid)
             end = time.monotonic() + 120.0
+            gc_was_on = gc.isenabled()
+            gc.collect()
+            gc.freeze()  # as the control loop runs (tribots.runtime.loop): collected between
+            gc.disable()  # the turns, untimed, not in the middle of a round trip
             while len(rtts) < samples + warmup and time.monotonic() < end:
                 if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
+                    gc.collect(1)
                     c0 = cpu()
                     bare += client.round_trips(BARE_BLOCK)  # the floor's turn
                     m.bare_cpu += cpu() - c0
@@ -157,6 +166,9 @@ def _measure(
                     continue
                 rtts.append(t1 - t0)
                 frame = f
+            gc.unfreeze()
+            if gc_was_on:
+                gc.enable()
             m.cpu += process_cpu_s(server_pid) - server0
             m.bare_cpu += process_cpu_s(echo_pid) - echo0
     m.rtts, m.bare = rtts[warmup:], bare[warmup:]
