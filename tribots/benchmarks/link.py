@@ -131,48 +131,58 @@ def _measure(
             frame = latest[0]
             server0, echo0 = process_cpu_s(server_pid), process_cpu_s(echo_pid)
             end = time.monotonic() + 120.0
-            gc_was_on = gc.isenabled()
-            gc.collect()
-            gc.freeze()  # as the control loop runs (tribots.runtime.loop): collected between
-            gc.disable()  # the turns, untimed, not in the middle of a round trip
-            while len(rtts) < samples + warmup and time.monotonic() < end:
-                if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
-                    gc.collect(1)
+            with _collected_between_turns():
+                while len(rtts) < samples + warmup and time.monotonic() < end:
+                    if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
+                        gc.collect(1)
+                        c0 = cpu()
+                        bare += client.round_trips(BARE_BLOCK)  # the floor's turn
+                        m.bare_cpu += cpu() - c0
+                        m.bare_lost = client.lost
+                    if frame.episode is not None and frame.episode.outcome != "running":
+                        r = d.reset()
+                        f = d.wait_frame(
+                            5.0, lambda f, r=r: f.episode is not None and f.episode.reset_seq == r
+                        )
+                        if f is None:
+                            raise RuntimeError("reset not answered")
+                        frame = f
+                        continue
+                    cmd = step(frame.sensor)
                     c0 = cpu()
-                    bare += client.round_trips(BARE_BLOCK)  # the floor's turn
-                    m.bare_cpu += cpu() - c0
-                    m.bare_lost = client.lost
-                if frame.episode is not None and frame.episode.outcome != "running":
-                    r = d.reset()
-                    f = d.wait_frame(
-                        5.0, lambda f, r=r: f.episode is not None and f.episode.reset_seq == r
-                    )
+                    t0 = time.perf_counter()
+                    seq = d.send(cmd, frame.sensor.seq)
+                    f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
+                    t1 = time.perf_counter()
+                    m.cpu += cpu() - c0
                     if f is None:
-                        raise RuntimeError("reset not answered")
+                        m.unanswered += 1
+                        if m.unanswered > 5 or d.last_frame is None:
+                            raise RuntimeError(f"no frame answered command {seq}")
+                        frame = d.last_frame
+                        continue
+                    rtts.append(t1 - t0)
                     frame = f
-                    continue
-                cmd = step(frame.sensor)
-                c0 = cpu()
-                t0 = time.perf_counter()
-                seq = d.send(cmd, frame.sensor.seq)
-                f = d.wait_frame(5.0, lambda f, s=seq: f.cmd_seq == s)
-                t1 = time.perf_counter()
-                m.cpu += cpu() - c0
-                if f is None:
-                    m.unanswered += 1
-                    if m.unanswered > 5 or d.last_frame is None:
-                        raise RuntimeError(f"no frame answered command {seq}")
-                    frame = d.last_frame
-                    continue
-                rtts.append(t1 - t0)
-                frame = f
-            gc.unfreeze()
-            if gc_was_on:
-                gc.enable()
             m.cpu += process_cpu_s(server_pid) - server0
             m.bare_cpu += process_cpu_s(echo_pid) - echo0
     m.rtts, m.bare = rtts[warmup:], bare[warmup:]
     return m
+
+
+@contextmanager
+def _collected_between_turns():
+    """Garbage as the control loop collects it (:mod:`tribots.runtime.loop`): start-up frozen,
+    automatic collection off (``gc.collect(1)`` at each turn, untimed), then as it was."""
+    was = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+        if was:
+            gc.enable()
 
 
 def _pct(us: np.ndarray) -> dict[str, float]:
