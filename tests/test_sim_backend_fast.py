@@ -185,17 +185,38 @@ def test_observe_and_state_are_copies():
     assert obs.flags.writeable and obs.shape == (11,)
 
 
-def test_backend_with_the_kernel_in_pure_python(monkeypatch):
-    """Without the compiled overload (``NUMBA_DISABLE_JIT``, or a new signature) the plain
-    call of the dispatcher runs: same states."""
+def test_episode_calls_the_compiled_overload_and_falls_back_to_the_dispatcher(monkeypatch):
+    """An Episode calls the entry point of ``advance_cycle``'s compiled overload once it is
+    found; without one (``NUMBA_DISABLE_JIT``) it calls the dispatcher, as it does for a
+    preset of other types (an int speed limit), with the same states."""
+    import dataclasses
+
     import sim.batch as batch
 
     preset = get_preset("delay")
     row = make_cases(preset, 1, 4)[0]
+    Episode(preset, row).step(0.0, 0.0)
+    entry, py_kernel = batch._entry, batch.advance_cycle.py_func
+    assert entry is not None  # found on the first call
     fast = Episode(preset, row)
-    monkeypatch.setattr(batch, "advance_cycle", batch.advance_cycle.py_func)
-    slow = Episode(preset, row)
     for _ in range(30):
         fast.step(2.0, -1.0)
+    calls = []
+
+    def pure(*args):
+        calls.append(tuple(type(a) for a in args))
+        return py_kernel(*args)
+
+    monkeypatch.setattr(batch, "_entry", None)
+    monkeypatch.setattr(batch, "_entry_looked", True)
+    monkeypatch.setattr(batch, "advance_cycle", pure)
+    slow = Episode(preset, row)
+    for _ in range(30):
         slow.step(2.0, -1.0)
+    assert len(calls) == 30
     assert np.array_equal(fast.state, slow.state) and fast.outcome == slow.outcome
+    monkeypatch.setattr(batch, "_entry", entry)
+    calls.clear()
+    odd = Episode(dataclasses.replace(preset, v_max=2), row)
+    odd.step(1.0, 0.0)
+    assert calls and calls[0][2] is int  # not the float64 overload's entry point
