@@ -5,6 +5,7 @@ With ``noisy=False`` a frame carries the true state exactly (the spec's presets)
 reproducible. The numbers are the defaults of :class:`NoiseModel`.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from sim.batch import Episode
 from tribots.core.constants import CYCLE_DT
-from tribots.core.state import BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
+from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 from tribots.core.types import SensorFrame
 
 
@@ -38,6 +39,12 @@ class NoiseModel:
     field_half_width: float = 6.0
 
 
+_Readings = tuple[
+    tuple[float, float, float], tuple[float, float, float], tuple[float, float] | None
+]
+"""Pose, odometry, ball (None: not seen) of one frame."""
+
+
 class SensorModel:
     """Turns simulator state rows into :class:`SensorFrame` objects."""
 
@@ -48,6 +55,10 @@ class SensorModel:
         self._seq = 0
         self.last_outlier = False
         """Whether the last frame's ball detection was a false one (for scoring filters)."""
+        self._noise_checked: NoiseModel | None = None
+        self._noise_plain = False
+        """Whether ``_noise_checked`` (the last noise model seen) is fit for the draws in one
+        call (:func:`_plain_sigmas`)."""
 
     def frame(self, row: np.ndarray, t: float) -> SensorFrame:
         """The frame of state ``row`` taken at time ``t``; numbered in order of calls."""
@@ -59,7 +70,55 @@ class SensorModel:
         vx, vy, w = float(v[RVX]), float(v[RVY]), float(v[OMEGA])
         bx, by = float(v[BX]), float(v[BY])
         if not self.noisy:
-            return SensorFrame(seq, t, (rx, ry, h), (vx, vy, w), (bx, by))
+            return _sensor_frame(seq, t, (rx, ry, h), (vx, vy, w), (bx, by))
+        return _sensor_frame(seq, t, *self._noisy(rx, ry, h, vx, vy, w, bx, by))
+
+    def readings(self, v: list[float]) -> _Readings:
+        """What :meth:`frame` reports of a state row given as a list of its floats
+        (``row.tolist()`` of a float64 row), without the frame: pose, odometry, ball. Counts
+        as a frame (the numbering and the draws go on as if it were one) and sets
+        :attr:`last_outlier`. For the simulator server, which sends the three."""
+        self._seq += 1
+        self.last_outlier = False
+        rx, ry, vx, vy, h, w, bx, by, _, _, _ = v  # the row's order (checked at import)
+        if not self.noisy:
+            return (rx, ry, h), (vx, vy, w), (bx, by)
+        return self._noisy(rx, ry, h, vx, vy, w, bx, by)
+
+    def _noisy(
+        self, rx: float, ry: float, h: float, vx: float, vy: float, w: float, bx: float, by: float
+    ) -> _Readings:
+        """The noisy readings of these true values (floats)."""
+        n, rng = self.noise, self._rng
+        if n is not self._noise_checked:
+            self._noise_checked, self._noise_plain = n, _plain_sigmas(n)
+        if not self._noise_plain:
+            return self._noisy_checked(rx, ry, h, vx, vy, w, bx, by)
+        # The five draws of rng.normal(0.0, sigma) in one call of the same generator: normal
+        # is loc + scale * standard_normal, in that order, so each number is the same bit for
+        # bit (and with loc 0.0 a fused multiply-add gives the same too).
+        zx, zy, zh, zvx, zvy = rng.standard_normal(5).tolist()
+        ps, os = n.pose_sigma, n.odometry_sigma
+        pose = (rx + (0.0 + ps * zx), ry + (0.0 + ps * zy), h + (0.0 + n.heading_sigma * zh))
+        odo = (vx + (0.0 + os * zvx), vy + (0.0 + os * zvy), w)
+        if rng.random() < n.ball_miss:
+            return pose, odo, None
+        if rng.random() < n.outlier:
+            self.last_outlier = True
+            ball = (
+                rng.uniform(-n.field_half_length, n.field_half_length),
+                rng.uniform(-n.field_half_width, n.field_half_width),
+            )
+            return pose, odo, ball
+        sigma = n.ball_sigma + n.ball_sigma_per_m * math.hypot(bx - rx, by - ry)
+        zbx, zby = rng.standard_normal(2).tolist()
+        return pose, odo, (bx + (0.0 + sigma * zbx), by + (0.0 + sigma * zby))
+
+    def _noisy_checked(
+        self, rx: float, ry: float, h: float, vx: float, vy: float, w: float, bx: float, by: float
+    ) -> _Readings:
+        """The noisy readings drawn one ``rng.normal`` at a time, which checks each sigma (a
+        noise model of sigmas other than positive finite floats)."""
         n, rng = self.noise, self._rng
         pose = (
             rx + rng.normal(0.0, n.pose_sigma),
@@ -79,7 +138,57 @@ class SensorModel:
         else:
             sigma = n.ball_sigma + n.ball_sigma_per_m * math.hypot(bx - rx, by - ry)
             ball = (bx + rng.normal(0.0, sigma), by + rng.normal(0.0, sigma))
-        return SensorFrame(seq, t, pose, odo, ball)
+        return pose, odo, ball
+
+
+def _plain_sigmas(n: NoiseModel) -> bool:
+    """Whether every sigma of ``n`` is a positive finite float, so that ``rng.normal``'s check
+    of its scale (which refuses a negative one, even -0.0) cannot fail and the draws can be
+    made in one call (:meth:`SensorModel._noisy`)."""
+    return (
+        all(
+            type(x) is float and 0.0 < x < math.inf
+            for x in (n.pose_sigma, n.heading_sigma, n.odometry_sigma, n.ball_sigma)
+        )
+        and type(n.ball_sigma_per_m) is float
+        and 0.0 <= n.ball_sigma_per_m < math.inf
+    )
+
+
+if (RX, RY, RVX, RVY, HEADING, OMEGA, BX, BY, BUX, BUY, BSPEED) != tuple(range(11)):
+    raise ImportError("sim.sensors: SensorModel.readings unpacks the state row in its order")
+
+
+def _frame_maker():
+    """A constructor of :class:`SensorFrame` by position through its slots, as the
+    dataclass's ``__init__`` builds it without a call of ``object.__setattr__`` per field:
+    the same frozen instance (equal, same hash) at a fraction of the cost."""
+    names = ("seq", "t", "robot_pose", "odometry", "ball", "motors_stopped")
+    if (
+        tuple(f.name for f in dataclasses.fields(SensorFrame)) != names
+        or getattr(SensorFrame, "__slots__", None) != names
+        or hasattr(SensorFrame, "__post_init__")
+    ):
+        raise TypeError("SensorFrame: not the frozen slots dataclass _frame_maker expects")
+    new = object.__new__
+    s_seq, s_t, s_pose, s_odo, s_ball, s_stop = (
+        getattr(SensorFrame, name).__set__ for name in names
+    )
+
+    def make(seq, t, pose, odo, ball):
+        f = new(SensorFrame)
+        s_seq(f, seq)
+        s_t(f, t)
+        s_pose(f, pose)
+        s_odo(f, odo)
+        s_ball(f, ball)
+        s_stop(f, False)
+        return f
+
+    return make
+
+
+_sensor_frame = _frame_maker()
 
 
 def observation_time(episode: Episode) -> float:
@@ -94,4 +203,4 @@ def sense(episode: Episode, sensors: SensorModel) -> SensorFrame | None:
     d = episode.preset.observation_delay_cycles
     if 0 < episode.cycle <= d:
         return None
-    return sensors.frame(episode.observe(), observation_time(episode))
+    return sensors.frame(episode.observed_list(), observation_time(episode))

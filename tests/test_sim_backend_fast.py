@@ -220,3 +220,37 @@ def test_episode_calls_the_compiled_overload_and_falls_back_to_the_dispatcher(mo
     odd = Episode(dataclasses.replace(preset, v_max=2), row)
     odd.step(1.0, 0.0)
     assert calls and calls[0][2] is int  # not the float64 overload's entry point
+
+
+def test_noisy_draws_in_one_call_match_the_draws_one_at_a_time():
+    """The one-call draws (sigmas all positive floats) and the one-at-a-time draws (here
+    forced by numpy-float sigmas of the same values) give the same frames bit for bit."""
+    import dataclasses
+
+    from sim.sensors import NoiseModel
+
+    base = NoiseModel(ball_miss=0.2, outlier=0.2)  # every branch often
+    numpy_sigmas = NoiseModel(
+        **{
+            f.name: (
+                np.float64(getattr(base, f.name)) if "sigma" in f.name else getattr(base, f.name)
+            )
+            for f in dataclasses.fields(NoiseModel)
+        }
+    )
+    a, b = SensorModel(True, 9, base), SensorModel(True, 9, numpy_sigmas)
+    rows = make_cases(get_preset("lattice"), 500, 3)
+    for k, row in enumerate(rows):
+        fa, fb = a.frame(row, k * 0.04), b.frame(row, k * 0.04)
+        assert repr(fa) == repr(fb) and a.last_outlier == b.last_outlier
+        assert a.readings(row.tolist()) == b.readings(row.tolist())
+    assert b._noise_plain is False and a._noise_plain is True
+
+
+@pytest.mark.parametrize("field", ["pose_sigma", "heading_sigma", "odometry_sigma"])
+def test_a_negative_sigma_is_still_refused(field):
+    from sim.sensors import NoiseModel
+
+    m = SensorModel(True, 1, NoiseModel(**{field: -0.1}))
+    with pytest.raises(ValueError, match="scale < 0"):
+        m.frame(make_cases(get_preset("grid"), 1, 1)[0], 0.0)
