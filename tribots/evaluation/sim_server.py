@@ -19,12 +19,12 @@ import numpy as np
 
 from drivers.protocol import EpisodeInfo, Reset, SimInfo, Truth
 from drivers.protocol.hot import maker
-from drivers.robot.backends import Reading, clip_norm
+from drivers.robot.backends import Reading
 from sim.batch import Episode
 from sim.cases import make_cases
 from sim.presets import Preset
 from sim.sensors import SensorModel
-from tribots.core.constants import A_MAX, CYCLE_DT
+from tribots.core.constants import A_MAX, CYCLE_DT, CYCLE_STEPS, PHYSICS_DT
 from tribots.core.model import wrap_angle
 from tribots.core.state import (
     BSPEED,
@@ -42,8 +42,8 @@ from tribots.core.state import (
 )
 from tribots.core.types import DriveCommand
 
-_episode_info, _reading = maker(EpisodeInfo), maker(Reading)
-"""The two records :meth:`SimBackend.read` builds every cycle, built by position through their
+_episode_info, _reading, _truth = maker(EpisodeInfo), maker(Reading), maker(Truth)
+"""The records :meth:`SimBackend.read` builds every cycle, built by position through their
 slots (:func:`drivers.protocol.hot.maker`): the same frozen instances at half the cost."""
 
 OWN_CASES = 10_000
@@ -79,6 +79,7 @@ class SimBackend:
         self.episode_id = -1
         self.reset_seq = -1
         self._next_own = 0
+        self._observation_delay = preset.observation_delay_cycles
         Episode(preset, self._own[0]).step(0.0, 0.0)  # load the compiled kernel before serving
         self._start(self._take_own(), -1)
 
@@ -95,17 +96,24 @@ class SimBackend:
     # ------------------------------------------------------------------ backend
 
     def step(self, cmd: DriveCommand | None) -> None:
-        if self.ep.done:
+        ep = self.ep
+        if ep._running == 0:
             if self.auto_reset:
                 self._start(self._take_own(), -1)
             return
         if cmd is None or cmd.brake:
-            s = self.ep.state
+            s = ep._states.tolist()[0]
             ax, ay = -s[RVX] / CYCLE_DT, -s[RVY] / CYCLE_DT
         else:
             ax, ay = cmd.ax, cmd.ay
-        ax, ay = clip_norm(float(ax), float(ay), self.a_max)
-        self.ep.step(ax, ay)
+            if type(ax) is not float or type(ay) is not float:
+                ax, ay = float(ax), float(ay)
+        # clip_norm, in line
+        limit = self.a_max
+        n = math.hypot(ax, ay)
+        if n > limit:
+            ax, ay = ax * limit / n, ay * limit / n
+        ep.step(ax, ay)
 
     def stop(self) -> None:
         pass  # the next step brakes; the simulated drive has no faster way to stop
@@ -113,23 +121,25 @@ class SimBackend:
     def read(self, truth: bool = False) -> Reading:
         ep = self.ep
         cycle = ep.cycle
-        seen = max(0, cycle - self.preset.observation_delay_cycles)
-        f = self.sensors.frame(ep.observe(), seen * CYCLE_DT)
-        info = _episode_info(self.episode_id, cycle, ep.outcome, ep.time, self.reset_seq)
+        seen = cycle - self._observation_delay
+        if ep._history:
+            pose, odo, ball = self.sensors.readings(ep._history[0])
+            row = ep._states.tolist()[0] if truth else None
+        else:  # the observed row is the true one
+            row = ep._states.tolist()[0]
+            pose, odo, ball = self.sensors.readings(row)
+        ended = ep._ended  # Episode.outcome and .time without the two calls
+        if ended is None:
+            info = _episode_info(
+                self.episode_id, cycle, "running", cycle * CYCLE_STEPS * PHYSICS_DT, self.reset_seq
+            )
+        else:
+            info = _episode_info(self.episode_id, cycle, ended[0], ended[1], self.reset_seq)
         tr = None
         if truth:
-            s = ep.state
-            tr = Truth(
-                t=cycle * CYCLE_DT,
-                robot=tuple(float(s[i]) for i in (RX, RY, HEADING, RVX, RVY, OMEGA)),  # type: ignore[arg-type]
-                ball=(
-                    float(s[BX]),
-                    float(s[BY]),
-                    float(s[BSPEED] * s[BUX]),
-                    float(s[BSPEED] * s[BUY]),
-                ),
-            )
-        return _reading(f.t, f.robot_pose, f.odometry, f.ball, info, tr)
+            rx, ry, vx, vy, h, w, bx, by, bux, buy, bsp = row  # in the order sim.sensors checks
+            tr = _truth(cycle * CYCLE_DT, (rx, ry, h, vx, vy, w), (bx, by, bsp * bux, bsp * buy))
+        return _reading((seen if seen > 0 else 0) * CYCLE_DT, pose, odo, ball, info, tr)
 
     def reset(self, msg: Reset) -> None:
         if msg.case is not None:
