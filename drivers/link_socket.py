@@ -42,7 +42,10 @@ class LinkSocket(zmq.Socket):
         self, msg_parts: Any, flags: int = 0, copy: bool = True, track: bool = False, **kw: Any
     ) -> Any:
         if copy is True and not track and not kw and type(msg_parts) is list and msg_parts:
-            if all(type(p) is bytes for p in msg_parts):
+            for p in msg_parts:  # a loop, not all() of a generator: a third of the cost
+                if type(p) is not bytes:
+                    break
+            else:
                 f = int(flags)
                 more = f | _SNDMORE
                 for p in msg_parts[:-1]:

@@ -56,6 +56,7 @@ class Slot(NamedTuple):
 
 
 _WIDTH = {"q": 8, "d": 8, "B": 1}
+_INT64_MAX = 2**63 - 1
 
 
 class Layout:
@@ -99,7 +100,13 @@ class Layout:
         self.slots = tuple(slots)
 
     def _checks(self) -> str:
-        return " and ".join(f"{s.lo!r} <= {s.name} <= {s.hi!r}" for s in self.slots)
+        """The range tests of the slots; an int64 slot's top is its width's (a larger integer
+        does not unpack, and does not pack: ``struct.error``)."""
+        return " and ".join(
+            f"{s.lo!r} <= {s.name}" if s.code == "q" and s.hi == _INT64_MAX
+            else f"{s.lo!r} <= {s.name} <= {s.hi!r}"
+            for s in self.slots
+        )  # fmt: skip
 
     def reader(self, build: str, ns: dict[str, Any]) -> Callable[[bytes], Any]:
         """``read(data)``: the expression ``build`` of the slots' names (in ``ns``) if
