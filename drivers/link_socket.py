@@ -3,11 +3,12 @@ to its compiled backend.
 
 pyzmq's ``send_multipart`` and ``recv_multipart`` are written in Python over its compiled
 ``send``, ``recv`` and ``get``: each part costs an ``IntFlag`` operation (``SNDMORE | flags``
-builds an enum member) or a ``getsockopt`` through the option lookup, about a quarter of a
-round trip's socket calls on this machine. :class:`LinkSocket` does the same calls on the
-backend with plain integer flags, for what the link sends and receives (``bytes`` parts,
-copied, untracked), and hands anything else to pyzmq's own methods: the same parts, the same
-errors (``zmq.Again``, ``ZMQError``), the same flags.
+builds an enum member) or a ``getsockopt`` of RCVMORE through the option lookup (3-4 µs
+here, more than the receive itself), about a quarter of a round trip's socket calls on this
+machine. :class:`LinkSocket` does the same calls on the backend with plain integer flags, and
+reads whether more parts follow off each received frame, for what the link sends and
+receives (``bytes`` parts, copied, untracked), and hands anything else to pyzmq's own
+methods: the same parts, the same errors (``zmq.Again``, ``ZMQError``), the same flags.
 """
 
 from typing import Any
@@ -16,9 +17,8 @@ import zmq
 from zmq.backend import Socket as _Backend
 from zmq.backend import zmq_poll
 
-_RCVMORE = int(zmq.RCVMORE)
 _SNDMORE = int(zmq.SNDMORE)
-_send, _recv, _get = _Backend.send, _Backend.recv, _Backend.get
+_send, _recv = _Backend.send, _Backend.recv
 
 
 class LinkSocket(zmq.Socket):
@@ -57,9 +57,11 @@ class LinkSocket(zmq.Socket):
         if copy is not True or track:
             return super().recv_multipart(flags, copy, track)
         f = int(flags)
-        parts = [_recv(self, f)]
-        while _get(self, _RCVMORE):
-            parts.append(_recv(self, f))
+        frame = _recv(self, f, False)  # a frame says whether more follow: asking the socket
+        parts = [frame.bytes]  # (getsockopt RCVMORE) costs twice as much here
+        while frame.more:
+            frame = _recv(self, f, False)
+            parts.append(frame.bytes)
         return parts
 
 
