@@ -194,7 +194,7 @@ def _pct(us: np.ndarray) -> dict[str, float]:
 
 
 def bench_link(
-    samples: int = 5000,
+    samples: int = 10_000,
     warmup: int = 200,
     flood_seconds: float | None = 10.0,
     transports: tuple[str, ...] = ("tcp", "ipc"),
