@@ -64,6 +64,19 @@ class LinkSocket(zmq.Socket):
             parts.append(frame.bytes)
         return parts
 
+    def recv_routed(self, flags: int = 0) -> list[bytes]:
+        """A ROUTER's message as ``[identity, part, ...]``, as :meth:`recv_multipart` gives
+        it: ZeroMQ delivers a message whole and puts the identity before at least one part,
+        so only the parts after it are asked whether more follow."""
+        f = int(flags)
+        parts = [_recv(self, f)]
+        frame = _recv(self, f, False)
+        parts.append(frame.bytes)
+        while frame.more:
+            frame = _recv(self, f, False)
+            parts.append(frame.bytes)
+        return parts
+
 
 class LinkPoller(zmq.Poller):
     """A ``zmq.Poller`` whose ``poll`` of a timeout in whole milliseconds goes straight to

@@ -27,7 +27,7 @@ class FakeSocket:
     def setsockopt(self, option, value) -> None:
         pass
 
-    def recv_multipart(self, flags=0, copy=True) -> list[bytes]:
+    def recv_routed(self, flags=0) -> list[bytes]:
         if not self.messages:
             self.stop.set()
             raise zmq.Again()

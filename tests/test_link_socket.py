@@ -55,8 +55,24 @@ def test_multipart_messages_keep_their_parts_and_their_boundaries(pair, n):
     assert dealer.recv_multipart(zmq.NOBLOCK) == [b"next"]
 
 
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_a_routed_receive_gives_what_a_multipart_one_does(pair, n):
+    router, dealer, ident = pair
+    parts = [bytes([k]) * k for k in range(n)]  # the first part empty
+    for _ in range(2):
+        dealer.send_multipart(parts, flags=zmq.NOBLOCK)
+    dealer.send(b"next", zmq.NOBLOCK)
+    assert router.recv_routed(zmq.NOBLOCK) == [ident, *parts]
+    assert router.recv_multipart() == [ident, *parts]  # the same, the boundaries kept
+    assert router.recv_routed() == [ident, b"next"]
+    with pytest.raises(zmq.Again):
+        router.recv_routed(zmq.NOBLOCK)
+
+
 def test_nothing_waiting_raises_again_with_noblock(pair):
     router, dealer, _ = pair
+    with pytest.raises(zmq.Again):
+        router.recv_routed(zmq.NOBLOCK)
     with pytest.raises(zmq.Again):
         router.recv_multipart(zmq.NOBLOCK)
     with pytest.raises(zmq.Again):

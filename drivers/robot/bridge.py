@@ -24,7 +24,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
-from drivers.link_socket import LinkPoller, link_socket
+from drivers.link_socket import LinkPoller, LinkSocket, link_socket
 from drivers.robot.backends import Backend, ResetUnsupported, SensorsUnavailable
 from drivers.robot.watchdog import MotorWatchdog
 from drivers.security import (
@@ -102,7 +102,7 @@ class Bridge:
         self._hello_required_sent: dict[bytes, float] = {}
         self._stranger_budget = STRANGER_BUDGET
         self.ctx: zmq.Context | None = None
-        self.sock: zmq.Socket | None = None
+        self.sock: LinkSocket | None = None
         self._poller: zmq.Poller | None = None
         self._rcvtimeo = -1
         """The socket's receive timeout (ms) as last set: set again only when it changes."""
@@ -372,7 +372,7 @@ class Bridge:
             self.sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
             self._rcvtimeo = timeout_ms
         try:
-            return self.sock.recv_multipart()
+            return self.sock.recv_routed()
         except zmq.Again:
             return None
         except zmq.ZMQError as e:
@@ -393,7 +393,7 @@ class Bridge:
                 parts, first = first, None
             else:
                 try:
-                    parts = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=True)
+                    parts = self.sock.recv_routed(zmq.NOBLOCK)
                 except zmq.Again:
                     return
                 except zmq.ZMQError as e:
