@@ -5,7 +5,6 @@ With ``noisy=False`` a frame carries the true state exactly (the spec's presets)
 reproducible. The numbers are the defaults of :class:`NoiseModel`.
 """
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -13,6 +12,7 @@ import numpy as np
 
 from sim.batch import Episode
 from tribots.core.constants import CYCLE_DT
+from tribots.core.records import maker
 from tribots.core.state import BSPEED, BUX, BUY, BX, BY, HEADING, OMEGA, RVX, RVY, RX, RY
 from tribots.core.types import SensorFrame
 
@@ -70,8 +70,8 @@ class SensorModel:
         vx, vy, w = float(v[RVX]), float(v[RVY]), float(v[OMEGA])
         bx, by = float(v[BX]), float(v[BY])
         if not self.noisy:
-            return _sensor_frame(seq, t, (rx, ry, h), (vx, vy, w), (bx, by))
-        return _sensor_frame(seq, t, *self._noisy(rx, ry, h, vx, vy, w, bx, by))
+            return _sensor_frame(seq, t, (rx, ry, h), (vx, vy, w), (bx, by), False)
+        return _sensor_frame(seq, t, *self._noisy(rx, ry, h, vx, vy, w, bx, by), False)
 
     def readings(self, v: list[float]) -> _Readings:
         """What :meth:`frame` reports of a state row given as a list of its floats
@@ -159,36 +159,8 @@ if (RX, RY, RVX, RVY, HEADING, OMEGA, BX, BY, BUX, BUY, BSPEED) != tuple(range(1
     raise ImportError("sim.sensors: SensorModel.readings unpacks the state row in its order")
 
 
-def _frame_maker():
-    """A constructor of :class:`SensorFrame` by position through its slots, as the
-    dataclass's ``__init__`` builds it without a call of ``object.__setattr__`` per field:
-    the same frozen instance (equal, same hash) at a fraction of the cost."""
-    names = ("seq", "t", "robot_pose", "odometry", "ball", "motors_stopped")
-    if (
-        tuple(f.name for f in dataclasses.fields(SensorFrame)) != names
-        or getattr(SensorFrame, "__slots__", None) != names
-        or hasattr(SensorFrame, "__post_init__")
-    ):
-        raise TypeError("SensorFrame: not the frozen slots dataclass _frame_maker expects")
-    new = object.__new__
-    s_seq, s_t, s_pose, s_odo, s_ball, s_stop = (
-        getattr(SensorFrame, name).__set__ for name in names
-    )
-
-    def make(seq, t, pose, odo, ball):
-        f = new(SensorFrame)
-        s_seq(f, seq)
-        s_t(f, t)
-        s_pose(f, pose)
-        s_odo(f, odo)
-        s_ball(f, ball)
-        s_stop(f, False)
-        return f
-
-    return make
-
-
-_sensor_frame = _frame_maker()
+_sensor_frame = maker(SensorFrame)
+"""A :class:`SensorFrame` by position through its slots (the same frozen instance)."""
 
 
 def observation_time(episode: Episode) -> float:

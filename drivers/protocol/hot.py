@@ -15,7 +15,6 @@ One straight pass of dictionary look-ups and comparisons per message, no excepti
 per-field calls: the general parser spent most of the link's own time on the round trip.
 """
 
-import dataclasses
 from typing import Any
 
 from drivers.protocol.messages import (
@@ -36,27 +35,8 @@ from drivers.protocol.messages import (
     Status,
     Truth,
 )
+from tribots.core.records import maker
 from tribots.core.types import DriveCommand, SensorFrame
-
-
-def maker(cls: type) -> Any:
-    """A constructor of the frozen dataclass ``cls`` taking its fields in order, setting each
-    slot through its descriptor: what the dataclass's ``__init__`` does, without a call of
-    ``object.__setattr__`` by name per field (half the cost of building a frame here). The
-    instance is the same: equal, same hash, still frozen."""
-    names = [f.name for f in dataclasses.fields(cls)]
-    if (
-        not cls.__dataclass_params__.frozen  # type: ignore[attr-defined]
-        or getattr(cls, "__slots__", None) != tuple(names)
-        or hasattr(cls, "__post_init__")
-    ):
-        raise TypeError(f"{cls.__name__}: a frozen slots dataclass without __post_init__")
-    ns: dict[str, Any] = {"new": object.__new__, "cls": cls}
-    ns.update({f"set_{n}": getattr(cls, n).__set__ for n in names})
-    body = "".join(f"    set_{n}(o, {n})\n" for n in names)
-    exec(f"def make({', '.join(names)}):\n    o = new(cls)\n{body}    return o\n", ns)
-    return ns["make"]
-
 
 _frame, _sensor, _episode = maker(Frame), maker(SensorFrame), maker(EpisodeInfo)
 _command, _drive = maker(Command), maker(DriveCommand)

@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from drivers.protocol.hot import _command, _drive, _episode, _frame, _sensor, maker
+from drivers.protocol.hot import _command, _drive, _episode, _frame, _sensor
 from drivers.protocol.messages import (
     ACC_MAX_WIRE,
     HEADING_MAX,
@@ -39,6 +39,7 @@ from drivers.protocol.messages import (
     Frame,
     Truth,
 )
+from tribots.core.records import maker
 from tribots.core.types import DriveCommand
 
 TRUE, FALSE = 0xC3, 0xC2

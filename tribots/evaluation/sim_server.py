@@ -18,7 +18,6 @@ from collections import OrderedDict
 import numpy as np
 
 from drivers.protocol import EpisodeInfo, Reset, SimInfo, Truth
-from drivers.protocol.hot import maker
 from drivers.robot.backends import Reading
 from sim.batch import Episode
 from sim.cases import make_cases
@@ -26,6 +25,7 @@ from sim.presets import Preset
 from sim.sensors import SensorModel
 from tribots.core.constants import A_MAX, CYCLE_DT, CYCLE_STEPS, PHYSICS_DT
 from tribots.core.model import wrap_angle
+from tribots.core.records import maker
 from tribots.core.state import (
     BSPEED,
     BUX,
@@ -44,7 +44,7 @@ from tribots.core.types import DriveCommand
 
 _episode_info, _reading, _truth = maker(EpisodeInfo), maker(Reading), maker(Truth)
 """The records :meth:`SimBackend.read` builds every cycle, built by position through their
-slots (:func:`drivers.protocol.hot.maker`): the same frozen instances at half the cost."""
+slots (:func:`tribots.core.records.maker`): the same frozen instances at half the cost."""
 
 OWN_CASES = 10_000
 """Size of the server's own block of seeded cases (episode k without a reset uses case k)."""
