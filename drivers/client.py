@@ -26,7 +26,7 @@ from collections.abc import Callable
 import zmq
 
 from drivers import protocol as P
-from drivers.link_socket import LinkPoller, link_socket
+from drivers.link_socket import LinkPoller, LinkSocket, link_socket
 from drivers.security import ClientKeys, apply_client_keys, check_connect_endpoint, configure
 from tribots.core.types import DriveCommand
 
@@ -100,10 +100,8 @@ class Driver:
         self._lockstep = False
         """The session's robot side answers each command with one frame (its welcome says)."""
         self.ctx: zmq.Context | None = None
-        self.sock: zmq.Socket | None = None
+        self.sock: LinkSocket | None = None
         self._poller: zmq.Poller | None = None
-        self._rcvtimeo = -1
-        """The socket's receive timeout (ms) as last set: set again only when it changes."""
 
     # ------------------------------------------------------------------ lifetime
 
@@ -130,7 +128,6 @@ class Driver:
             apply_client_keys(sock, self.curve)
         sock.connect(self.endpoint)
         self.sock = sock
-        self._rcvtimeo = -1
         self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
 
@@ -307,17 +304,10 @@ class Driver:
 
     def _receive_within(self, wait: float) -> list[bytes] | None:
         """A message, waiting for it at most ``wait`` seconds (whole milliseconds, at least
-        one); None if none came. The socket's own blocking receive: a poll and then a receive
-        cost a quarter more of the round trip here (``tribots bench link``)."""
+        one); None if none came (:meth:`~drivers.link_socket.LinkSocket.recv_within`)."""
         assert self.sock is not None
-        ms = max(1, int(wait * 1000))
-        if ms != self._rcvtimeo:
-            self.sock.setsockopt(zmq.RCVTIMEO, ms)
-            self._rcvtimeo = ms
         try:
-            return self.sock.recv_multipart()
-        except zmq.Again:
-            return None
+            return self.sock.recv_within(max(1, int(wait * 1000)))
         except zmq.ZMQError as e:
             log.warning("controller: receive failed: %s", e)
             return None

@@ -24,6 +24,23 @@ _send, _recv = _Backend.send, _Backend.recv
 class LinkSocket(zmq.Socket):
     """A ``zmq.Socket`` whose multipart calls and ``send`` of bytes skip pyzmq's Python layer."""
 
+    _receive_timeout_ms: int = -1
+    """``ZMQ_RCVTIMEO`` as :meth:`recv_within` last set it (-1, ZeroMQ's default: for ever)."""
+
+    def recv_within(self, timeout_ms: int, routed: bool = False) -> list[bytes] | None:
+        """A message, waited for at most ``timeout_ms`` (0: only one already there), or None
+        if none came; ``routed``: a ROUTER's, as :meth:`recv_routed` gives it. The socket's
+        own blocking receive: a poll and then a receive cost a quarter more of a round trip
+        here (``tribots bench link``). The timeout is set only when it changes (a setsockopt
+        costs about what the receive does); ``ZMQError`` but ``Again`` is raised."""
+        if timeout_ms != self._receive_timeout_ms:
+            self.setsockopt(zmq.RCVTIMEO, timeout_ms)
+            self._receive_timeout_ms = timeout_ms
+        try:
+            return self.recv_routed() if routed else self.recv_multipart()
+        except zmq.Again:
+            return None
+
     def send(
         self,
         data: Any,

@@ -24,8 +24,11 @@ class FakeSocket:
     def __init__(self, messages: list[list[bytes]], stop: threading.Event) -> None:
         self.messages, self.stop, self.sent = list(messages), stop, []
 
-    def setsockopt(self, option, value) -> None:
-        pass
+    def recv_within(self, timeout_ms: int, routed: bool = False) -> list[bytes] | None:
+        try:
+            return self.recv_routed(zmq.NOBLOCK)
+        except zmq.Again:
+            return None
 
     def recv_routed(self, flags=0) -> list[bytes]:
         if not self.messages:

@@ -69,6 +69,21 @@ def test_a_routed_receive_gives_what_a_multipart_one_does(pair, n):
         router.recv_routed(zmq.NOBLOCK)
 
 
+def test_a_timed_receive_gives_the_message_or_none_and_sets_its_timeout_when_it_changes(pair):
+    router, dealer, ident = pair
+    assert router.recv_within(0, routed=True) is None  # nothing there: None, not Again
+    assert router.getsockopt(zmq.RCVTIMEO) == 0
+    dealer.send_multipart([b"a", b"b"])
+    assert router.recv_within(5, routed=True) == [ident, b"a", b"b"]
+    assert router.getsockopt(zmq.RCVTIMEO) == 5
+    router.setsockopt(zmq.RCVTIMEO, 7)  # behind its back: the same 5 again is not set again
+    assert router.recv_within(5, routed=True) is None
+    assert router.getsockopt(zmq.RCVTIMEO) == 7
+    router.send_multipart([ident, b"c"])
+    assert dealer.recv_within(1000) == [b"c"]  # a DEALER's, as recv_multipart gives it
+    assert dealer.getsockopt(zmq.RCVTIMEO) == 1000
+
+
 def test_nothing_waiting_raises_again_with_noblock(pair):
     router, dealer, _ = pair
     with pytest.raises(zmq.Again):

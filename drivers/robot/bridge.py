@@ -104,8 +104,6 @@ class Bridge:
         self.ctx: zmq.Context | None = None
         self.sock: LinkSocket | None = None
         self._poller: zmq.Poller | None = None
-        self._rcvtimeo = -1
-        """The socket's receive timeout (ms) as last set: set again only when it changes."""
         self._auth = None
         self.bound: str | None = None
         self.t0 = time.monotonic()
@@ -131,7 +129,6 @@ class Bridge:
             self.close()
             raise
         self.sock = sock
-        self._rcvtimeo = -1
         self._poller = LinkPoller()
         self._poller.register(sock, zmq.POLLIN)
         self.bound = sock.getsockopt_string(zmq.LAST_ENDPOINT)
@@ -364,17 +361,11 @@ class Bridge:
     # ------------------------------------------------------------------ receiving
 
     def _receive_within(self, timeout_ms: int) -> list[bytes] | None:
-        """A message, waiting for it at most ``timeout_ms`` (0: only one already there);
-        None if none came. The socket's own blocking receive: a poll and then a receive cost
-        a quarter more of a round trip here (``tribots bench link``)."""
+        """A message, waiting for it at most ``timeout_ms`` (0: only one already there); None
+        if none came (:meth:`~drivers.link_socket.LinkSocket.recv_within`)."""
         assert self.sock is not None
-        if timeout_ms != self._rcvtimeo:
-            self.sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
-            self._rcvtimeo = timeout_ms
         try:
-            return self.sock.recv_routed()
-        except zmq.Again:
-            return None
+            return self.sock.recv_within(timeout_ms, routed=True)
         except zmq.ZMQError as e:
             log.warning("bridge: receive failed: %s", e)
             return None
