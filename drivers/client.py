@@ -230,8 +230,8 @@ class Driver:
         if data is None:
             return None
         self.counts["cmd"] += 1
-        if self.recorder is not None or self._early is not None:
-            self._record("cmd", P.cmd_wire(self._cmd_seq, cmd, frame_seq, now, self.version))
+        seq = self._cmd_seq
+        self.note("cmd", lambda: P.cmd_wire(seq, cmd, frame_seq, now, self.version))
         return self._cmd_seq
 
     def reset(
@@ -244,8 +244,7 @@ class Driver:
         msg = P.Reset(self._reset_seq, state, case)
         if self._send(msg) is None:
             return None
-        if self.recorder is not None or self._early is not None:
-            self._record("reset", P.to_wire(msg, self.version))
+        self.note("reset", lambda: P.to_wire(msg, self.version))
         return self._reset_seq
 
     def ping(self) -> int | None:
@@ -433,9 +432,9 @@ class Driver:
         self.recorder = recorder
 
     def note(self, kind: str, make: Callable[[], dict]) -> None:
-        """Log a record of the controller's own (a ``decision``:
-        ``tribots/runtime/decision_record.py``); ``make`` builds it, called only if something
-        is being logged."""
+        """Log a record that ``make`` builds, called only if something is being logged: the
+        controller's own (a ``decision``: ``tribots/runtime/decision_record.py``), and the
+        driver's of what it sends and receives."""
         if self.recorder is not None or self._early is not None:
             self._record(kind, make())
 
@@ -450,8 +449,7 @@ class Driver:
 
     def _record_received(self, kind: str, data: bytes) -> None:
         """Log the map a message came as, unpacked only if something is logged."""
-        if self.recorder is not None or self._early is not None:
-            self._record(kind, P.unpack(data))
+        self.note(kind, lambda: P.unpack(data))
 
     def _skip_pending(self) -> None:
         """Drop the frame waiting to be handed out, counted and recorded as skipped."""

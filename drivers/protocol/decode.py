@@ -32,6 +32,7 @@ from drivers.protocol.messages import (
     SUPPORTED_VERSIONS,
     T_MAX,
     TRANSPORT_MAX_BYTES,
+    TYPE_NAMES,
     VEL_MAX,
     BadMessage,
     Bye,
@@ -110,13 +111,10 @@ def decode(
     """
     if type(data) is bytes:
         msg = decode_fixed(data, version)
-        if msg is not None and (accept is None or _KIND[type(msg)] in accept):
+        if msg is not None and (accept is None or TYPE_NAMES[type(msg)] in accept):
             return msg
     d = unpack(data)
     return from_wire(d, accept=accept, version=version)
-
-
-_KIND = {Frame: "frame", Command: "cmd"}
 
 
 def from_wire(
