@@ -7,6 +7,7 @@ changed, and for random messages.
 """
 
 import math
+import re
 import struct
 
 import msgpack
@@ -165,26 +166,43 @@ def _with_number(data: bytes, offset: int, code: str, value) -> bytes:
     return data[:offset] + struct.pack(">" + code, value) + data[offset + struct.calcsize(code) :]
 
 
-@pytest.mark.parametrize("msg", [ALL[0], ALL[-2]], ids=["frame", "cmd"])
+def _slots_of(data: bytes) -> list[tuple[int, str, L.Slot]]:
+    """(offset, struct code, slot) of every number of ``data``, in its layout."""
+    layout = next(e[1] for e in L.layouts(1).readers[len(data)] if L.decode_fixed(data, 1))
+    out, pos, slots = [], 0, iter(layout.slots)
+    for count, code in re.findall(r"(\d*)([xqdB])", layout.struct.format):
+        if code == "x":
+            pos += int(count or 1)
+        else:
+            out.append((pos, code, next(slots)))
+            pos += struct.calcsize(">" + code)
+    assert pos == len(data) and next(slots, None) is None
+    return out
+
+
+WHOLE = [frame_of((True, True, "intercept", True)), cmd_of(True)]
+"""A frame and a command with every slot their layouts have."""
+
+
+@pytest.mark.parametrize("msg", WHOLE, ids=["frame", "cmd"])
+def test_every_slot_at_each_of_its_bounds_is_read_as_the_general_path_reads_it(msg):
+    data = P.encode(msg)
+    slots = _slots_of(data)
+    assert len(slots) == (27 if type(msg) is P.Frame else 8)
+    for pos, code, slot in slots:
+        for v in (slot.lo, slot.hi):
+            at = _with_number(data, pos, code, int(v) if code != "d" else v)
+            fast = L.decode_fixed(at, 1)
+            assert fast is not None and fast == general(at), (slot.name, v)
+
+
+@pytest.mark.parametrize("msg", WHOLE, ids=["frame", "cmd"])
 def test_out_of_range_or_nan_numbers_written_into_a_layout_are_refused_by_both(msg):
     data = P.encode(msg)
-    layout = next(e[1] for e in L.layouts(1).readers[len(data)] if L.decode_fixed(data, 1))
-    pos, checked = 0, 0
-    fmt = layout.struct.format
-    slots = iter(layout.slots)
-    i = 1
-    while i < len(fmt):
-        j = i
-        while fmt[j].isdigit():
-            j += 1
-        count, code = int(fmt[i:j] or 1), fmt[j]
-        i = j + 1
-        if code == "x":
-            pos += count
-            continue
-        slot = next(slots)
+    checked = 0
+    for pos, code, slot in _slots_of(data):
         if code == "B":
-            bad_values = [0xC0, 0x00, 0x01]  # nil, 0, 1: not a bool
+            bad_values = [0xC0, 0x00, 0x01, 0xC4]  # nil, 0, 1, a bin's marker: not a bool
         elif code == "q":
             bad_values = [slot.lo - 1] if slot.lo > -(2**63) else []
         else:
@@ -195,8 +213,7 @@ def test_out_of_range_or_nan_numbers_written_into_a_layout_are_refused_by_both(m
             assert L.decode_fixed(bad, 1) is None, (slot.name, v)
             assert isinstance(general(bad), P.BadMessage), (slot.name, v)
             checked += 1
-        pos += struct.calcsize(code)
-    assert pos == len(data) and checked > 10
+    assert checked > 10
 
 
 # ----------------------------------------------------------------------------- writing
