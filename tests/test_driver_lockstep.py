@@ -2,8 +2,9 @@
 
 A lockstep robot side answers each command with one frame, so after it nothing more is
 expected: the driver stops reading without asking the socket again, and what is behind it (a
-ping, a second frame) is read by the next poll, which still hands out the newest frame only. In real time it drains what is there
-and keeps only the newest frame. Driven with a fake socket: exact counts.
+ping, a second frame) is read by the next poll, which still hands out the newest frame only.
+In real time it drains what is there and keeps only the newest frame. Driven with a fake
+socket: exact counts.
 """
 
 import zmq
