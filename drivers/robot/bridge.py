@@ -34,6 +34,7 @@ from drivers.security import (
     configure,
     start_authenticator,
 )
+from tribots.core.collection import collection_paused
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand
 
@@ -180,17 +181,8 @@ class Bridge:
         assert self.sock is not None and self.bound is not None
         if on_ready is not None:
             on_ready(self.bound)
-        gc_was_on = gc.isenabled()
-        if self.manage_gc:
-            gc.freeze()
-            gc.disable()
-        try:
+        with collection_paused(self.manage_gc):
             return self._serve(stop, max_seconds)
-        finally:
-            if self.manage_gc:
-                gc.unfreeze()
-                if gc_was_on:
-                    gc.enable()
 
     def _serve(self, stop: threading.Event | None, max_seconds: float | None) -> dict:
         start = time.monotonic()

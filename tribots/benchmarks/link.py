@@ -51,6 +51,7 @@ from drivers.process import Peer, bridge_argv, sim_serve_argv
 from drivers.security import configure, generate_keys, load_client_keys
 from drivers.steps import DriveAtBall
 from tribots.benchmarks.transport_floor import BareClient, echo_argv
+from tribots.core.collection import collection_paused
 from tribots.core.types import DriveCommand
 
 FLOOD_TARGETS = {"interval_p99_ratio_max": 1.5, "watchdog_trips_max": 0}
@@ -131,7 +132,7 @@ def _measure(
             frame = latest[0]
             server0, echo0 = process_cpu_s(server_pid), process_cpu_s(echo_pid)
             end = time.monotonic() + 120.0
-            with _collected_between_turns():
+            with collection_paused(collect_first=True):  # as the control loop runs
                 while len(rtts) < samples + warmup and time.monotonic() < end:
                     if len(rtts) % BARE_BLOCK == 0 and len(bare) <= len(rtts):
                         gc.collect(1)
@@ -167,22 +168,6 @@ def _measure(
             m.bare_cpu += process_cpu_s(echo_pid) - echo0
     m.rtts, m.bare = rtts[warmup:], bare[warmup:]
     return m
-
-
-@contextmanager
-def _collected_between_turns():
-    """Garbage as the control loop collects it (:mod:`tribots.runtime.loop`): start-up frozen,
-    automatic collection off (``gc.collect(1)`` at each turn, untimed), then as it was."""
-    was = gc.isenabled()
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
-        if was:
-            gc.enable()
 
 
 def _pct(us: np.ndarray) -> dict[str, float]:

@@ -43,6 +43,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from tribots.core.collection import collection_paused
 from tribots.core.constants import CYCLE_DT
 from tribots.core.types import DriveCommand, SensorFrame, WorldState
 from tribots.runtime.cycle_stats import CycleStats
@@ -286,20 +287,12 @@ class ControlLoop:
         ``first_frame``: a frame already received (answered at once, untimed). In real time
         the next frame locks the phase (also untimed); the deadlines follow it.
         """
-        was_enabled = gc.isenabled()
-        if self.manage_gc:
-            gc.collect()
-            gc.freeze()
-            gc.disable()
-        t_start = self.clock()
-        try:
-            self._run(first_frame, max_cycles, t_start + max_seconds, stop)
-        finally:
-            self.stats.wall_s += self.clock() - t_start
-            if self.manage_gc:
-                gc.unfreeze()
-                if was_enabled:
-                    gc.enable()
+        with collection_paused(self.manage_gc, collect_first=True):
+            t_start = self.clock()
+            try:
+                self._run(first_frame, max_cycles, t_start + max_seconds, stop)
+            finally:
+                self.stats.wall_s += self.clock() - t_start
         return self.stats
 
     def _done(self, stop: Callable[[], bool]) -> bool:
